@@ -28,9 +28,7 @@ the machine (2 cores) is shared with other work, so the figures are noisy. Writt
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import shutil
 import statistics
 import struct
@@ -44,6 +42,18 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))
+
+from common import (  # noqa: E402
+    MACHINE_NOTE,
+    disk_size,
+    loadavg,
+    machine_info,
+    ros_environment,
+    straight_scenario,
+    write_json,
+)
+
 OUT_JSON = Path(__file__).resolve().with_suffix('.json')
 TARGET_S = 10.0
 FULL = {'minutes': 10.0, 'repeats': 3}
@@ -51,32 +61,8 @@ QUICK = {'minutes': 2.0, 'repeats': 3}
 DT_NS = 1_000_000           # 1 kHz model rate
 PUBLISH_EVERY = 10          # 100 Hz live topics
 SENTINEL = struct.pack('<iI', 123456789, 987654321)  # the template header stamp
-SCENARIO = """\
-# bench/analyze_speed.py: the coupled model ridden straight (the recording's provenance)
-name: bench_coupled_straight
-description: "bench: coupled straight, 10 m/s, class A, 12-DOF rider, Newmark dt 1 ms"
-model: coupled
-rider: 12dof
-integrator: {method: newmark, dt: 0.001}
-road: {class: A, seed: 1, length: 10000.0}
-maneuver: {type: straight, speed: 10.0, duration: 600.0}
-analysis: {settle: 2.0}
-"""
-
-
-def ros_environment() -> None:
-    """Loopback discovery and a domain id in 1..100 (kept when the caller set a valid one)."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    try:
-        domain = int(os.environ.get('ROS_DOMAIN_ID', ''))
-    except ValueError:
-        domain = 0
-    if not 1 <= domain <= 100:
-        os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
-
-
-def _loadavg() -> list[float]:
-    return [float(v) for v in Path('/proc/loadavg').read_text().split()[:3]]
+SCENARIO = straight_scenario(
+    600.0, "bench/analyze_speed.py: the coupled model ridden straight (the recording's provenance)")
 
 
 # -- the recording --------------------------------------------------------------------------------
@@ -205,7 +191,7 @@ def generate(path: Path, minutes: float) -> dict[str, Any]:
     finally:
         rec.close({'reason': 'duration', 'sim_time': float(seconds), 'bench': 'synthetic'})
     wall = time.perf_counter() - wall0
-    size = sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
+    size = disk_size(path)
     return {'sim_seconds': seconds, 'messages': messages, 'size_mb': round(size / 2**20, 1),
             'files': len(list(path.glob('*.mcap'))), 'generate_s': round(wall, 2),
             'generate_msgs_per_s': round(messages / wall)}
@@ -279,10 +265,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     repeats = args.repeats or preset['repeats']
     report: dict[str, Any] = {
         'benchmark': 'analyze_speed', 'quick': args.quick, 'target_s_for_10_min': TARGET_S,
-        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
-                    'loadavg_start': _loadavg()},
-        'note': 'shared 2-core machine: timing figures are noisy; medians over repeats; warm '
-                'page cache',
+        'machine': machine_info(),
+        'note': f'{MACHINE_NOTE}; medians over repeats; warm page cache',
     }
     workdir = None
     try:
@@ -319,7 +303,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         report['estimate_10_min_s'] = tenmin
         report['estimate_is_extrapolated'] = scale != 1.0
         report['target_met'] = bool(tenmin < TARGET_S)
-    report['machine']['loadavg_end'] = _loadavg()
+    report['machine']['loadavg_end'] = loadavg()
     s = report['subprocess']
     print(f'  {s["command"]}: median {s["wall_s_median"]} s {s["wall_s_all"]} (exit '
           f'{s["exit_code"]}; interpreter + imports {s["startup_import_s"]} s); in process '
@@ -328,8 +312,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         label = 'extrapolated linearly' if report['estimate_is_extrapolated'] else 'measured'
         print(f'  10-minute recording: {report["estimate_10_min_s"]} s ({label}); target < '
               f'{TARGET_S:g} s: {"met" if report["target_met"] else "NOT MET"}')
-    args.json.write_text(json.dumps(report, indent=2) + '\n')
-    print(f'written {args.json} (noisy: shared 2-core machine); loadavg {_loadavg()}')
+    write_json(args.json, report)
+    print(f'written {args.json} (noisy: shared 2-core machine); loadavg {loadavg()}')
     return report
 
 

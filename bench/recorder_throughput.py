@@ -31,9 +31,6 @@ machine load is reported with them. Written to ``bench/recorder_throughput.json`
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import shutil
 import statistics
 import sys
@@ -44,21 +41,15 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))
+
+from common import MACHINE_NOTE, disk_size, loadavg, machine_info, write_json  # noqa: E402
+
 OUT_JSON = Path(__file__).resolve().with_suffix('.json')
 TARGET_MSGS_PER_S = 50_000
 FULL = {'messages': 1_000_000, 'node_steps': 60_000, 'repeats': 3}
 QUICK = {'messages': 150_000, 'node_steps': 8_000, 'repeats': 3}
 MB = 1024 * 1024
-
-
-def _loadavg() -> list[float]:
-    return [float(v) for v in Path('/proc/loadavg').read_text().split()[:3]]
-
-
-def _size(path: Path) -> int:
-    if path.is_dir():
-        return sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
-    return path.stat().st_size
 
 
 def _timed(fn: Callable[[], tuple[Path, int, int]]) -> dict[str, float]:
@@ -67,8 +58,8 @@ def _timed(fn: Callable[[], tuple[Path, int, int]]) -> dict[str, float]:
     path, messages, payload = fn()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     return {'wall_s': wall, 'cpu_s': cpu, 'messages': messages, 'msgs_per_s': messages / wall,
-            'file_mb_per_s': _size(path) / MB / wall, 'payload_mb_per_s': payload / MB / wall,
-            'file_mb': _size(path) / MB, 'us_per_msg': wall / messages * 1e6}
+            'file_mb_per_s': disk_size(path) / MB / wall, 'payload_mb_per_s': payload / MB / wall,
+            'file_mb': disk_size(path) / MB, 'us_per_msg': wall / messages * 1e6}
 
 
 # -- cases ----------------------------------------------------------------------------------------
@@ -289,14 +280,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     report: dict[str, Any] = {
         'benchmark': 'recorder_throughput', 'quick': args.quick,
         'target_msgs_per_s': TARGET_MSGS_PER_S,
-        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
-                    'loadavg_start': _loadavg()},
-        'note': 'shared 2-core machine: timing figures are noisy; medians over repeats',
+        'machine': machine_info(),
+        'note': f'{MACHINE_NOTE}; medians over repeats',
         'cases': {},
     }
     workdir = Path(tempfile.mkdtemp(prefix='moto_sim_bench_rec_'))
     print(f'recorder_throughput: {n} messages per simple case, node mix {steps} steps, '
-          f'{repeats} repeats, in {workdir}, loadavg {_loadavg()}')
+          f'{repeats} repeats, in {workdir}, loadavg {loadavg()}')
     try:
         setup = _node_setup()
         simple = {'float64': case_float64, 'imu': case_imu, 'imu_serialized': case_imu_serialized}
@@ -328,7 +318,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             k: round(v, 4) for k, v in _build_cost(setup, steps).items()}
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
-    report['machine']['loadavg_end'] = _loadavg()
+    report['machine']['loadavg_end'] = loadavg()
     for name, r in report['cases'].items():
         met = 'met' if r['msgs_per_s'] >= TARGET_MSGS_PER_S else 'NOT MET'
         extra = f', {r["ms_per_step"]:.3f} ms per model step' if 'ms_per_step' in r else ''
@@ -341,8 +331,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           f'serializing {split["serialize_ms_per_step"]:.3f} ms (of '
           f'{report["cases"]["node_mix"]["ms_per_step"]:.3f} ms total); '
           f'{report["cases"]["node_mix"]["messages_per_step"]:.2f} messages per step')
-    args.json.write_text(json.dumps(report, indent=2) + '\n')
-    print(f'written {args.json} (noisy: shared 2-core machine); loadavg {_loadavg()}')
+    write_json(args.json, report)
+    print(f'written {args.json} (noisy: shared 2-core machine); loadavg {loadavg()}')
     return report
 
 

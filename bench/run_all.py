@@ -34,8 +34,10 @@ sys.path.insert(0, str(HERE))
 
 import headless  # noqa: E402
 import work_precision  # noqa: E402
+from common import write_json  # noqa: E402
 
-OWN = {'run_all.py', 'headless.py', 'work_precision.py'}
+# not run as other scripts: this one, the two it runs in process and the shared helpers
+OWN = {'run_all.py', 'headless.py', 'work_precision.py', 'common.py'}
 # script: (what it measures, arguments of the short form or None = only with --full, full form)
 SCRIPTS = {
     'node_realtime.py': ('node real-time', ['--quick'], []),
@@ -176,7 +178,7 @@ def main() -> int:
     print('[3/3] other benchmark scripts', flush=True)
     res['other'] = other_scripts(lambda s: print(s, flush=True), full)
     res['total_wall_s'] = time.perf_counter() - t0
-    (HERE / 'results.json').write_text(json.dumps(res, indent=2, default=float) + '\n')
+    write_json(HERE / 'results.json', res, default=float)
     (HERE / 'results.md').write_text(markdown(res))
     print(f"wrote bench/results.json, bench/results.md, docs/img/work_precision.png "
           f"({res['total_wall_s']:.0f} s)")

@@ -3,10 +3,12 @@
 # lists them. The key /** applies to the node whatever its name or namespace.
 #
 # The scenario parameters rider_model, integrator, newmark_beta, newmark_gamma, quadratic_alpha,
-# quadratic_delta, dt, road_class, road_seed, speed and duration default to the scenario's own
-# values; set them here (or with -p) only to override the scenario, e.g. `rider_model: rigid`.
+# quadratic_delta, dt, backend, road_class, road_seed, speed and duration default to the
+# scenario's own values; set them here (or with -p) only to override the scenario, e.g.
+# `rider_model: rigid`. backend is set here: the node needs the compiled model for real time.
 /**:
   ros__parameters:
+    backend: numba                 # numba (compiled, ~6 us/step) | python (reference, ~0.85 ms)
     scenario: paper_dlc            # name under config/scenarios, or a path to a scenario file
     publish_rate: 100.0            # Hz of sim time (at most 1/dt)
     time_mode: realtime            # realtime | scaled | fast | lockstep

@@ -29,7 +29,6 @@ import yaml
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (
-    Accel,
     AccelStamped,
     Point,
     Pose,
@@ -52,10 +51,10 @@ from std_msgs.msg import ColorRGBA, Float64, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from moto_sim import __version__
+from moto_sim.cdr import BatchEncoder, stamp_fields
 from moto_sim.config import Scenario
 from moto_sim.core.comfort import min_sampling_rate, weighting_sos
-from moto_sim.core.integrators import IntegrationError
-from moto_sim.core.simulation import NORMAL_ENDS, RunResult, Simulation
+from moto_sim.core.simulation import NORMAL_ENDS, RunResult, Simulation, make_simulation
 from moto_sim.recording import Recorder
 
 __all__ = [
@@ -83,6 +82,7 @@ __all__ = [
     'provenance',
     'record_headless',
     'stamp_ns',
+    'stamps_ns',
     'summary_text',
     'to_time',
 ]
@@ -104,6 +104,7 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 COMMAND_TOPICS: dict[str, type] = {'steering_cmd': Float64, 'speed_cmd': Float64}
 
 _COV3 = np.diag([GROUND_TRUTH_VARIANCE] * 3).ravel()
+_STAMP = ('header.stamp.sec', 'header.stamp.nanosec')
 _COV6 = np.diag([GROUND_TRUTH_VARIANCE] * 6).ravel()
 _HALF_TURN_X = (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4))  # cylinder axis z -> y
 
@@ -112,6 +113,11 @@ _HALF_TURN_X = (math.sin(math.pi / 4), 0.0, 0.0, math.cos(math.pi / 4))  # cylin
 def stamp_ns(t: float) -> int:
     """Sim time ``t`` [s] as integer nanoseconds (the recording's log time and header.stamp)."""
     return round(t * 1e9)
+
+
+def stamps_ns(t: np.ndarray) -> np.ndarray:
+    """:func:`stamp_ns` of every element (int64; numpy rounds half to even as round does)."""
+    return np.round(np.asarray(t) * 1e9).astype(np.int64)
 
 
 def to_time(ns: int) -> Time:
@@ -130,12 +136,13 @@ def _qmul(a: tuple[float, ...], b: tuple[float, ...]) -> tuple[float, float, flo
             aw * bw - ax * bx - ay * by - az * bz)
 
 
-def _axis_quaternion(axis: int, angle: float) -> tuple[float, float, float, float]:
-    q = [0.0, 0.0, 0.0, math.cos(0.5 * angle)]
-    q[axis] = math.sin(0.5 * angle)
+def _axis_quaternion(axis: int, angle: Any) -> tuple[Any, Any, Any, Any]:
+    q = [0.0, 0.0, 0.0, np.cos(0.5 * angle)]
+    q[axis] = np.sin(0.5 * angle)
     return q[0], q[1], q[2], q[3]
 
 
+# orientation, heading_to_body and body_rates take floats or arrays (one value per row).
 def orientation(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
     """Quaternion (x, y, z, w) of ``Rz(yaw) Rx(roll) Ry(pitch)`` (REP 103 angles, rad)."""
     return _qmul(_qmul(_axis_quaternion(2, yaw), _axis_quaternion(0, roll)),
@@ -156,7 +163,7 @@ def _rotate(q: tuple[float, ...], v: tuple[float, float, float]) -> tuple[float,
 def heading_to_body(roll: float, pitch: float,
                     vec: tuple[float, float, float]) -> tuple[float, float, float]:
     """base_link components of a vector given in the heading frame: ``(Rx(roll) Ry(pitch))^T v``."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
     x, y, z = vec
     y1, z1 = cr * y + sr * z, -sr * y + cr * z
     return cp * x - sp * z1, y1, sp * x + cp * z1
@@ -165,7 +172,7 @@ def heading_to_body(roll: float, pitch: float,
 def body_rates(roll: float, pitch: float, roll_rate: float, pitch_rate: float,
                yaw_rate: float) -> tuple[float, float, float]:
     """Angular velocity in base_link from the Euler rates of ``Rz(yaw) Rx(roll) Ry(pitch)``."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cr, sr, cp, sp = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
     return (roll_rate * cp - yaw_rate * cr * sp,
             yaw_rate * sr + pitch_rate,
             roll_rate * sp + yaw_rate * cr * cp)
@@ -189,6 +196,10 @@ def live_topics(segments: Iterable[str]) -> dict[str, type]:
 
 
 # -- messages ----------------------------------------------------------------------------------
+def _fields(prefix: str, axes: str) -> list[str]:
+    return [f'{prefix}.{axis}' for axis in axes]
+
+
 def _header(ns: int, frame: str) -> Header:
     return Header(stamp=to_time(ns), frame_id=frame)
 
@@ -228,6 +239,21 @@ class MessageFactory:
         self._rf = moto.lateral['wheel_radius_front']
         self._rr = moto.lateral['wheel_radius_rear']
         self._cones = None if sim.course is None else sim.course.cones()
+        imu = [*_STAMP, *_fields('orientation', 'xyzw'), *_fields('angular_velocity', 'xyz'),
+               *_fields('linear_acceleration', 'xyz')]
+        self._encoders = {rel: BatchEncoder(Imu(header=Header(frame_id=frame),
+                                                orientation_covariance=_COV3,
+                                                angular_velocity_covariance=_COV3,
+                                                linear_acceleration_covariance=_COV3), imu)
+                          for rel, frame in (('seat/imu', FRAME_SEAT),
+                                             *((f'rider/{s}/imu', f'rider/{s}')
+                                               for s in self.segments))}
+        self._encoders['chassis/accel'] = BatchEncoder(
+            AccelStamped(header=Header(frame_id=FRAME_HEADING)),
+            [*_STAMP, *_fields('accel.linear', 'xyz'), *_fields('accel.angular', 'xyz')])
+        for wheel in ('front', 'rear'):
+            self._encoders[f'wheel/{wheel}/accel'] = BatchEncoder(
+                AccelStamped(header=Header(frame_id=FRAME_BASE)), [*_STAMP, 'accel.linear.z'])
 
     @staticmethod
     def kinematics(out: Mapping[str, float]) -> _Kinematics:
@@ -266,30 +292,6 @@ class MessageFactory:
         return WrenchStamped(header=_header(ns, f'{wheel}_contact'),
                              wrench=Wrench(force=_vector(out[p + 'fx'], out[p + 'fy'],
                                                          out[p + 'fz'])))
-
-    @staticmethod
-    def chassis_accel(out: Mapping[str, float], ns: int) -> AccelStamped:
-        """Chassis accelerations (paper quantities) in the heading frame ``base_footprint``."""
-        g = out.get
-        return AccelStamped(header=_header(ns, FRAME_HEADING), accel=Accel(
-            linear=_vector(g('chassis/accel/x', 0.0), g('chassis/accel/y', 0.0),
-                           out['chassis/accel/z']),
-            angular=_vector(g('chassis/accel/roll', 0.0), out['chassis/accel/pitch'],
-                            g('chassis/accel/yaw', 0.0))))
-
-    @staticmethod
-    def wheel_accel(out: Mapping[str, float], wheel: str, ns: int) -> AccelStamped:
-        """Unsprung-mass acceleration along the motorcycle's z axis (linear.z)."""
-        return AccelStamped(header=_header(ns, FRAME_BASE), accel=Accel(
-            linear=_vector(0.0, 0.0, out[f'wheel/{wheel}/accel'])))
-
-    @staticmethod
-    def imu(frame: str, q: Quaternion, rates: Vector3, force: tuple[float, float, float],
-            ns: int) -> Imu:
-        """sensor_msgs/Imu: specific force (REP 145, +g on z at rest), body rates, orientation."""
-        return Imu(header=_header(ns, frame), orientation=q, orientation_covariance=_COV3,
-                   angular_velocity=rates, angular_velocity_covariance=_COV3,
-                   linear_acceleration=_vector(*force), linear_acceleration_covariance=_COV3)
 
     def markers(self, out: Mapping[str, float], k: _Kinematics, ns: int, *,
                 cones: bool) -> MarkerArray:
@@ -331,29 +333,50 @@ class MessageFactory:
                                         for x, y in self._cones]))
         return MarkerArray(markers=items)
 
-    def full_rate(self, out: Mapping[str, float], ns: int,
-                  k: _Kinematics | None = None) -> dict[str, Any]:
-        """Messages of :func:`full_rate_topics` (relative name -> message) at one instant."""
-        k = k or self.kinematics(out)
-        seat = (out['seat/specific_force/x'], out['seat/specific_force/y'],
-                out['seat/specific_force/z'])
-        q, rates = _quaternion(k.q), _vector(*k.angular)  # shared by the Imu messages
-        msgs: dict[str, Any] = {'seat/imu': self.imu(FRAME_SEAT, q, rates, seat, ns)}
-        for seg in self.segments:
-            force = (seat[0], seat[1], out[f'rider/{seg}/specific_force/z'])
-            msgs[f'rider/{seg}/imu'] = self.imu(f'rider/{seg}', q, rates, force, ns)
-        msgs['chassis/accel'] = self.chassis_accel(out, ns)
-        msgs['wheel/front/accel'] = self.wheel_accel(out, 'front', ns)
-        msgs['wheel/rear/accel'] = self.wheel_accel(out, 'rear', ns)
+    def full_rate(self, ch: Mapping[str, np.ndarray], ns: np.ndarray) -> dict[str, list[bytes]]:
+        """CDR bytes of the :func:`full_rate_topics` messages at every row of the output
+        channels ``ch`` (``ns``: the rows' stamps): sensor_msgs/Imu at the seat and at every rider
+        segment (specific force, REP 145: +g on z at rest; base_link orientation and body rates;
+        the segments share the seat's x and y), the chassis accelerations (the paper's
+        quantities, in ``base_footprint``) and the unsprung masses' along the motorcycle's z
+        axis (``base_link``)."""
+        k = self.kinematics(ch)
+        zeros = np.zeros(len(ns))
+        common = {**stamp_fields(ns), **dict(zip(_fields('orientation', 'xyzw'), k.q, strict=True)),
+                  **dict(zip(_fields('angular_velocity', 'xyz'), k.angular, strict=True))}
+        sx, sy = ch['seat/specific_force/x'], ch['seat/specific_force/y']
+        force = {'seat/imu': ch['seat/specific_force/z'],
+                 **{f'rider/{seg}/imu': ch[f'rider/{seg}/specific_force/z']
+                    for seg in self.segments}}
+        enc = self._encoders
+        msgs = {rel: enc[rel].encode({**common, 'linear_acceleration.x': sx,
+                                      'linear_acceleration.y': sy, 'linear_acceleration.z': fz})
+                for rel, fz in force.items()}
+        g = ch.get
+        msgs['chassis/accel'] = enc['chassis/accel'].encode({
+            **stamp_fields(ns), 'accel.linear.x': g('chassis/accel/x', zeros),
+            'accel.linear.y': g('chassis/accel/y', zeros), 'accel.linear.z': ch['chassis/accel/z'],
+            'accel.angular.x': g('chassis/accel/roll', zeros),
+            'accel.angular.y': ch['chassis/accel/pitch'],
+            'accel.angular.z': g('chassis/accel/yaw', zeros)})
+        for wheel in ('front', 'rear'):
+            msgs[f'wheel/{wheel}/accel'] = enc[f'wheel/{wheel}/accel'].encode(
+                {**stamp_fields(ns), 'accel.linear.z': ch[f'wheel/{wheel}/accel']})
         return msgs
 
-    def live(self, out: Mapping[str, float], ns: int, *, cones: bool) -> dict[str, Any]:
-        """Messages of :func:`live_topics` (relative name -> message) at one instant."""
+    def live(self, out: Mapping[str, float], ns: int, *, cones: bool,
+             full: Mapping[str, bytes] | None = None) -> dict[str, Any]:
+        """Messages of :func:`live_topics` (relative name -> message) at one instant: message
+        objects, and the full-rate topics' as CDR bytes (``full``: those bytes, when
+        :meth:`full_rate` has already encoded them; rclpy publishes either)."""
         k = self.kinematics(out)
+        if full is None:
+            row = {key: np.array([value]) for key, value in out.items()}
+            full = {rel: data[0] for rel, data in self.full_rate(row, np.array([ns])).items()}
         return {'odom': self.odom(k, ns), 'odom_tf': self.odom_tf(k, ns),
                 'tire/front/wrench': self.wrench(out, 'front', ns),
                 'tire/rear/wrench': self.wrench(out, 'rear', ns),
-                **self.full_rate(out, ns, k), 'markers': self.markers(out, k, ns, cones=cones)}
+                **full, 'markers': self.markers(out, k, ns, cones=cones)}
 
 
 # -- diagnostics -------------------------------------------------------------------------------
@@ -399,6 +422,10 @@ class Ticker:
     def __init__(self, period: float, tolerance: float) -> None:
         self.period, self._tol, self._next = float(period), float(tolerance), 0.0
 
+    def steps_to_next(self, t: float, dt: float) -> int:
+        """Steps of ``dt`` from ``t`` to the next instant the ticker fires at (at least 1)."""
+        return max(1, math.ceil((self._next - t - self._tol) / dt))
+
     def due(self, t: float) -> bool:
         """True once per period; call with non-decreasing ``t``."""
         if t + self._tol < self._next:
@@ -442,15 +469,16 @@ class RunStats:
             else (math.inf, -math.inf)
         self._before: tuple[float, float] | None = None  # the last sample before the span
 
-    def add(self, out: Mapping[str, float]) -> None:
-        """Account one model step's outputs (call for t = 0 and after every step)."""
-        if self._n:
-            self.distance += abs(float(out['u'])) * self.dt
-        self._n += 1
+    def add_block(self, ch: Mapping[str, np.ndarray]) -> None:
+        """Account consecutive model steps' output channels (from t = 0 on, every step once)."""
+        speed = np.abs(ch['u'])
+        self.distance += float(np.sum(speed[1:] if self._n == 0 else speed)) * self.dt
+        self._n += speed.size
         if self._track:
-            self._add_track(out['x'], out['y'])
+            for x, y in zip(ch['x'].tolist(), ch['y'].tolist(), strict=True):
+                self._add_track(x, y)
         if self._sos is not None:
-            self._pending.append(out['seat/specific_force/z'] - self._g)
+            self._pending.extend((ch['seat/specific_force/z'] - self._g).tolist())
             if len(self._pending) >= self._BLOCK:
                 self._filter()
 
@@ -525,7 +553,7 @@ class RunStats:
         values = {'sim_time': t, 'distance': self.distance,
                   'real_time_factor': t / wall_time if wall_time > 0 else math.nan,
                   'seat_a_w': self.seat_a_w, 'settle': self._settle,
-                  'newton_mean': self._sim.integrator.stats.newton_mean}
+                  'newton_mean': self._sim.solver_stats()['newton_mean']}
         if cones:
             values['cones_struck'], values['cone_excess_max'] = self.cones_struck()
         return values
@@ -597,20 +625,34 @@ class RunRecorder:
         """The recording file or bag directory."""
         return self.recorder.path
 
-    def write_step(self, factory: MessageFactory, out: Mapping[str, float], ns: int) -> None:
-        """The full-rate channels at one model step (no-op without ``full_rate``)."""
-        if self._full:
-            for rel, msg in factory.full_rate(out, ns).items():
-                self.recorder.write(self._full[rel], msg, ns)
+    @property
+    def full_rate(self) -> bool:
+        """Whether the full-rate channels are recorded."""
+        return bool(self._full)
+
+    def write_full(self, msgs: Mapping[str, list[bytes]], ns: np.ndarray) -> None:
+        """The full-rate channels of consecutive model steps (:meth:`MessageFactory.full_rate`),
+        in time order; no-op without ``full_rate``."""
+        if not self._full:
+            return
+        write = self.recorder.write_serialized
+        channels = [(self._full[rel], data) for rel, data in msgs.items()]
+        for i, stamp in enumerate(ns.tolist()):
+            for channel, data in channels:
+                write(channel, data[i], stamp)
 
     def write(self, topic: str, msg: Any, ns: int) -> None:
         """One message on a live, command, /clock or /diagnostics channel."""
         self.recorder.write(self._ids[topic], msg, ns)
 
     def write_all(self, msgs: Mapping[str, Any], ns: int) -> None:
-        """Messages keyed by relative topic (as :meth:`MessageFactory.live` returns them)."""
+        """Messages (objects or CDR bytes) keyed by relative topic, as
+        :meth:`MessageFactory.live` returns them."""
         for rel, msg in msgs.items():
-            self.recorder.write(self._ids[rel], msg, ns)
+            if msg.__class__ is bytes:
+                self.recorder.write_serialized(self._ids[rel], msg, ns)
+            else:
+                self.recorder.write(self._ids[rel], msg, ns)
 
     def close(self, end: Mapping[str, Any]) -> None:
         """Add the ``moto_sim_end`` record (values as text) and finish the recording."""
@@ -635,17 +677,17 @@ def record_headless(scenario: Scenario, path: str | os.PathLike[str], *,
                     publish_rate: float = 100.0, split_seconds: float | None = None,
                     full_rate: bool = True, keep_channels: bool = False,
                     progress: Callable[[float], None] | None = None) -> RecordedRun:
-    """Run ``scenario`` headless (virtual rider, as fast as possible) and record it to ``path``.
+    """Run ``scenario`` headless (virtual rider, as fast as possible, on the scenario's
+    ``integrator.backend``) and record it to ``path``.
 
     The recording has the node's layout (:class:`RunRecorder`): live topics and ``/clock`` at
     ``publish_rate`` of sim time, the full-rate channels at every step, ``/diagnostics`` and the
-    cones once per sim second, and the ``moto_sim_end`` record. An :class:`IntegrationError` ends
-    the run; its message is the end reason (prefixed ``integration failed:``), also on the last
-    ``/diagnostics`` (ERROR, as for the physical limits: capsize, wheel lift-off).
+    cones once per sim second, and the ``moto_sim_end`` record. Capsize, wheel lift-off and
+    numerical divergence end the run; the reason is on the last ``/diagnostics`` (ERROR).
     ``keep_channels`` also returns every output history (memory grows with the run length, as for
     ``moto-sim run``). An existing ``path`` is refused (``FileExistsError``), never overwritten.
     """
-    sim = Simulation(scenario)
+    sim = make_simulation(scenario)
     if not (math.isfinite(publish_rate) and 0 < publish_rate <= 1.0 / sim.dt + 1e-9):
         raise ValueError(f'publish_rate must be in (0, 1/dt = {1.0 / sim.dt:g}] Hz, '
                          f'got {publish_rate!r}')
@@ -658,55 +700,57 @@ def record_headless(scenario: Scenario, path: str | os.PathLike[str], *,
                       full_rate=full_rate)
     tol = 1e-3 * sim.dt
     publish, second = Ticker(1.0 / publish_rate, tol), Ticker(1.0, tol)
-    rows: dict[str, list[float]] | None = None
+    rows: list[dict[str, np.ndarray]] | None = [] if keep_channels else None
+    block_steps = max(1, round(0.1 / sim.dt))
     wall0 = time.perf_counter()
     reason, level = None, Level.OK
     try:
-        out = sim.outputs()
-        if keep_channels:
-            rows = {key: [] for key in out}
+        block = sim.snapshot()
         while True:
-            ns = stamp_ns(sim.t)
-            stats.add(out)
-            rec.write_step(factory, out, ns)
+            ch, reason = block.channels, block.end
+            ns = stamps_ns(ch['t'])
+            stats.add_block(ch)
+            full = factory.full_rate(ch, ns)
+            rec.write_full(full, ns)
             if rows is not None:
-                for key, value in out.items():
-                    rows[key].append(value)
-            reason = sim.finished()
-            if reason and reason not in NORMAL_ENDS:  # capsize, wheel lift-off
+                rows.append(ch)
+            if reason and reason not in NORMAL_ENDS:  # capsize, wheel lift-off, divergence
                 level = Level.ERROR
-            cones = second.due(sim.t)
-            if publish.due(sim.t) or reason:
-                rec.write_all(factory.live(out, ns, cones=cones or reason is not None), ns)
-                rec.write(CLOCK_TOPIC, Clock(clock=to_time(ns)), ns)
-            if cones and not reason:
-                rec.write(DIAGNOSTICS_TOPIC, _headless_diagnostics(stats, wall0, ns, 'running',
-                                                                   level), ns)
-                if progress is not None:
-                    progress(sim.t)
+            last = len(ns) - 1
+            for i, t in enumerate(ch['t'].tolist()):
+                cones = second.due(t)
+                end = reason is not None and i == last
+                if publish.due(t) or end:
+                    out = {k: float(v[i]) for k, v in ch.items()}
+                    msgs = factory.live(out, int(ns[i]), cones=cones or end,
+                                        full={rel: data[i] for rel, data in full.items()})
+                    rec.write_all(msgs, int(ns[i]))
+                    rec.write(CLOCK_TOPIC, Clock(clock=to_time(int(ns[i]))), int(ns[i]))
+                if cones and not end:
+                    rec.write(DIAGNOSTICS_TOPIC, _headless_diagnostics(stats, wall0, int(ns[i]),
+                                                                       'running', level),
+                              int(ns[i]))
+                    if progress is not None:
+                        progress(t)
             if reason:
                 break
-            try:
-                sim.step()
-            except IntegrationError as exc:
-                reason, level = f'integration failed: {exc}', Level.ERROR
-                break
-            out = sim.outputs()
+            block = sim.advance(block_steps)
     finally:
         wall = time.perf_counter() - wall0
         summary = stats.summary(wall)
-        end = {'reason': reason or 'interrupted', **summary, 'wall_time': wall,
-               'steps': sim.integrator.stats.steps}
+        end_record = {'reason': reason or 'interrupted', **summary, 'wall_time': wall,
+                      'steps': sim.solver_stats()['steps']}
         try:
-            ns = stamp_ns(sim.t)
-            rec.write(DIAGNOSTICS_TOPIC,
-                      _headless_diagnostics(stats, wall0, ns, end['reason'], level), ns)
+            ns_end = stamp_ns(sim.t)
+            rec.write(DIAGNOSTICS_TOPIC, _headless_diagnostics(stats, wall0, ns_end,
+                                                               end_record['reason'], level),
+                      ns_end)
         finally:
-            rec.close(end)
+            rec.close(end_record)
     result = None
     if rows is not None:
-        result = RunResult(scenario, {k: np.asarray(v) for k, v in rows.items()}, reason,
-                           sim.integrator.stats.as_dict(), wall, sim.course)
+        channels = {k: np.concatenate([r[k] for r in rows]) for k in rows[0]}
+        result = RunResult(scenario, channels, reason, sim.solver_stats(), wall, sim.course)
     return RecordedRun(rec.path, reason, summary, result)
 
 

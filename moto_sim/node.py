@@ -68,8 +68,9 @@ from moto_sim.config import (
     config_dir,
     load_scenario,
 )
+from moto_sim.core.fast import warm_up
 from moto_sim.core.integrators import IntegrationError
-from moto_sim.core.simulation import NORMAL_ENDS, Simulation
+from moto_sim.core.simulation import NORMAL_ENDS, Block, make_simulation
 from moto_sim.messages import (
     CLOCK_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -82,6 +83,7 @@ from moto_sim.messages import (
     diagnostic_status,
     live_topics,
     stamp_ns,
+    stamps_ns,
     summary_text,
     to_time,
 )
@@ -96,6 +98,7 @@ TIME_MODES = ('realtime', 'scaled', 'fast', 'lockstep')
 EXIT_OK, EXIT_CONFIG, EXIT_RUNTIME = 0, 2, 3
 _WAIT_MAX = 0.05  # longest executor wait [s]: how soon a signal or a due step is noticed
 _REPUBLISH_PERIOD = 1.0  # after the end: the final state is re-published this often [s]
+_GIL_SWITCH_INTERVAL = 5e-4  # s (see main)
 _SPEED_RANGE = (SCENARIO_SCHEMA['maneuver']['speed'].lo, SCENARIO_SCHEMA['maneuver']['speed'].hi)
 
 
@@ -183,6 +186,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               scenario_key='integrator.delta'),
     ParamSpec('dt', 'Fixed model step [s] (scenario key integrator.dt)',
               scenario_key='integrator.dt'),
+    ParamSpec('backend', 'Model implementation (scenario key integrator.backend): numba (the '
+              'compiled model, real time) or python (the reference implementation, ~0.6x real '
+              'time with the coupled model)', scenario_key='integrator.backend'),
     ParamSpec('road_class', 'ISO 8608 road class (scenario key road.class)',
               scenario_key='road.class'),
     ParamSpec('road_seed', 'Seed of the random road profile (scenario key road.seed): the run seed',
@@ -249,9 +255,9 @@ class Pacer:
 
     The step from sim time t may start at wall time ``wall(t) = wall0 + (t - t0) / rtf``. When the
     stepping is later than ``max_lag`` wall seconds, the schedule is re-anchored at the present
-    (``resets`` counts it, ``dropped`` sums the sim time given up) instead of catching up. A step
-    is an overrun when the state it produces, valid at t + dt, is ready after ``wall(t + dt)``;
-    its lateness is that difference (negative when early).
+    (``resets`` counts it, ``dropped`` sums the sim time given up) instead of catching up. A
+    state of sim time t is an overrun when it is computed after ``wall(t)``; its lateness is
+    how long after ``wall(t)`` it is published (negative when early).
     """
 
     def __init__(self, rtf: float, max_lag: float, now: float, t: float) -> None:
@@ -281,12 +287,15 @@ class Pacer:
             late = 0.0
         return int(late * self.rtf / dt) + 1
 
-    def done(self, now: float, t: float) -> None:
-        """A step finished at wall time ``now`` with the state of sim time ``t``."""
-        late = now - self.wall(t)
-        self.lateness.append(late)
-        if late > 0.0:
+    def computed(self, now: float, t: float) -> None:
+        """The state of sim time ``t`` was computed at wall time ``now``: an overrun if that is
+        after its scheduled time (it cannot be published on time)."""
+        if now > self.wall(t):
             self.overruns += 1
+
+    def done(self, now: float, t: float) -> None:
+        """The state of sim time ``t`` was published at wall time ``now``: its lateness."""
+        self.lateness.append(now - self.wall(t))
 
     def set_rate(self, rtf: float, now: float, t: float) -> None:
         """Change the real-time factor from now on."""
@@ -345,9 +354,9 @@ class SimNode(Node):
         self.lockstep = self.time_mode == 'lockstep'
         self.topic_steering = p['steering_source'] == 'topic'
         try:
-            self.sim = Simulation(self.scenario,
-                                  steering='command' if self.topic_steering else 'virtual_rider',
-                                  balance_assist=p['balance_assist'])
+            self.sim = make_simulation(
+                self.scenario, steering='command' if self.topic_steering else 'virtual_rider',
+                balance_assist=p['balance_assist'])
         except ConfigError as exc:
             raise ParameterError(f"scenario {p['scenario']} with the parameters: {exc}") from None
         dt = self.sim.dt
@@ -360,9 +369,7 @@ class SimNode(Node):
                                  '(or publish_clock false)')
         self.factory = MessageFactory(self.sim)
         self.stats = RunStats(self.sim)
-        self._batch = max(1, round(1.0 / (p['publish_rate'] * dt)))
-        self._max_steer = (self.sim.rider.gains.max_steer - 1e-12 if self.sim.model is not None
-                           else math.inf)  # the ride-only model does not steer
+        self._max_steer = self.sim.steer_limit - 1e-12
         self._publish_ticker = Ticker(1.0 / p['publish_rate'], 1e-3 * dt)
         self._cone_ticker = Ticker(1.0, 1e-3 * dt)
         try:
@@ -389,6 +396,9 @@ class SimNode(Node):
         self._level = Level.OK
         self.exit_code: int | None = None
         self._pacer: Pacer | None = None
+        self._held = False  # a computed block waits for its publish instant
+        self._out: dict[str, float] = {}  # outputs at the current state (last row)
+        self._full: dict[str, bytes] | None = None  # its full-rate messages, when encoded
         self._published_ns = -1
         self._last_live: dict[str, Any] = {}
         self._wall0 = self._win_wall = self._next_diag = time.monotonic()
@@ -575,12 +585,15 @@ class SimNode(Node):
     # -- stepping ----------------------------------------------------------------------------
     def start(self) -> None:
         """Account and publish the initial state (t = 0) and start the clock of the schedule."""
-        out = self.sim.outputs()
-        self.stats.add(out)
-        self._record('write_step', self.factory, out, 0)
+        if self.scenario['integrator']['backend'] == 'numba':  # compiled before the clock runs
+            self.get_logger().info('loading the compiled model (the first run compiles it, '
+                                   '~15 s; cached for later runs)')
+            self.get_logger().info(f'compiled model ready in {warm_up():.1f} s')
+        block = self.sim.snapshot()
+        self._account(block)
         if not self.lockstep:
             self._publish_ticker.due(0.0)
-            self._publish(out, 0)
+            self._publish(self._out, 0)
         now = time.monotonic()
         self._wall0 = self._win_wall = now
         self._next_diag = now + self.params['diagnostics_period']
@@ -591,32 +604,52 @@ class SimNode(Node):
                 else f"publishing at {self.params['publish_rate']:g} Hz")
         self.get_logger().info(
             f'{self.scenario.name}: time_mode {self.time_mode}, dt {self.sim.dt * 1e3:g} ms, '
+            f"backend {self.scenario['integrator']['backend']}, "
             f"steering {self.params['steering_source']}, {pace}")
+        if block.end:
+            self._end(block.end, self._end_level(block.end))
 
-    def _step(self, publish: bool) -> bool:
-        """One model step and everything that follows it; False when the run has ended."""
+    @staticmethod
+    def _end_level(reason: str) -> Level:
+        """Capsize, wheel lift-off and numerical divergence are failures (ERROR, exit code 3)."""
+        return Level.OK if reason in NORMAL_ENDS else Level.ERROR
+
+    def _account(self, block: Block) -> None:
+        """Statistics and the full-rate recording of a block's rows; its last row is the
+        node's current output."""
+        if not block.rows:
+            return
+        ch = block.channels
+        self.stats.add_block(ch)
+        self._saturated += int(np.count_nonzero(np.abs(ch['steer']) >= self._max_steer))
+        self._out = block.last()
+        self._full = None
+        if self.rec is not None and self.rec.full_rate:
+            ns = stamps_ns(ch['t'])
+            full = self.factory.full_rate(ch, ns)
+            self._record('write_full', full, ns)
+            self._full = {rel: data[-1] for rel, data in full.items()}
+
+    def _run_block(self, steps: int) -> bool:
+        """Up to ``steps`` model steps with the commands as they are now; False when the run
+        has ended (the final state then published)."""
         self._watchdog()
-        try:
-            self.sim.step()
-        except IntegrationError as exc:
-            self._end(f'integration failed: {exc}', Level.ERROR)
-            return False
-        out = self.sim.outputs()
-        ns = stamp_ns(self.sim.t)
-        self.stats.add(out)
-        self._record('write_step', self.factory, out, ns)
-        if abs(self.sim.steer) >= self._max_steer:
-            self._saturated += 1
-        reason = self.sim.finished()
-        if publish and self._publish_ticker.due(self.sim.t):
-            self._publish(out, ns)
-        if reason:  # capsize and wheel lift-off are failures (ERROR, exit code 3)
-            self._end(reason, Level.OK if reason in NORMAL_ENDS else Level.ERROR)
+        block = self.sim.advance(steps)
+        self._account(block)
+        if block.end:
+            self._end(block.end, self._end_level(block.end))
             return False
         return True
 
     def advance(self, now: float) -> None:
-        """Run the steps that are due in the time mode (at most one publish period's worth)."""
+        """The work that is due in the time mode.
+
+        The steps up to the next publish instant run as one block (compiled: ~0.1 ms for 10
+        steps) with the commands received so far; realtime/scaled start a block when its first
+        step is due (Pacer) and hold its last state until its scheduled wall time, so outputs
+        appear on the wall clock while commands act from the next block on (latency at most
+        one publish period). Lockstep runs lockstep_steps per command and publishes at once.
+        """
         if self.lockstep:
             if not self._pending:
                 return
@@ -625,20 +658,34 @@ class SimNode(Node):
                 self._apply_steering(value)
             else:
                 self.commands['ignored'] += 1
-            for _ in range(self.params['lockstep_steps']):
-                if not self._step(publish=False):
-                    return
-            self._publish(self.sim.outputs(), stamp_ns(self.sim.t))
+            if self._run_block(self.params['lockstep_steps']):
+                self._publish(self._out, stamp_ns(self.sim.t))
             return
-        if self._pacer is None:  # fast
-            n = self._batch
-        else:
-            n = min(self._pacer.due(now, self.sim.t, self.sim.dt), self._batch)
-        for _ in range(n):
-            if not self._step(publish=True):
+        pacer = self._pacer
+        if self._held:
+            if now < pacer.wall(self.sim.t):
                 return
-            if self._pacer is not None:
-                self._pacer.done(time.monotonic(), self.sim.t)
+            self._release(now)
+        if pacer is not None and not pacer.due(now, self.sim.t, self.sim.dt):
+            return
+        steps = self._publish_ticker.steps_to_next(self.sim.t, self.sim.dt)
+        if not self._run_block(steps):
+            return
+        self._held = True
+        now = time.monotonic()
+        if pacer is not None:
+            pacer.computed(now, self.sim.t)
+        if pacer is None or now >= pacer.wall(self.sim.t):
+            self._release(now)
+
+    def _release(self, now: float) -> None:
+        """Publish the held state (at its publish instant; lateness accounted by the Pacer)."""
+        self._held = False
+        t = self.sim.t
+        if self._pacer is not None:
+            self._pacer.done(now, t)
+        if self._publish_ticker.due(t):
+            self._publish(self._out, stamp_ns(t))
 
     def wait_time(self, now: float) -> float:
         """How long the executor may wait for callbacks before the next due work [s]."""
@@ -660,7 +707,8 @@ class SimNode(Node):
 
     # -- output ------------------------------------------------------------------------------
     def _publish(self, out: Mapping[str, float], ns: int) -> None:
-        msgs = self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t))
+        msgs = self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
+                                 full=self._full)
         self._send(msgs, ns, record=True)
         self._last_live, self._published_ns = msgs, ns
 
@@ -702,12 +750,14 @@ class SimNode(Node):
             self._win_wall, self._win_t = now, t
         requested = {'realtime': 1.0, 'scaled': self.params['real_time_factor']}.get(
             self.time_mode)
+        solver = self.sim.solver_stats()
         timing: dict[str, Any] = {
-            'time_mode': self.time_mode, 'sim_time': t, 'steps': self.sim.integrator.stats.steps,
+            'time_mode': self.time_mode, 'backend': self.scenario['integrator']['backend'],
+            'sim_time': t, 'steps': solver['steps'],
             'dt': self.sim.dt, 'real_time_factor_requested': requested or 'n/a',
             'real_time_factor_achieved': achieved,
             'real_time_factor_overall': t / (now - self._wall0) if now > self._wall0 else math.nan,
-            'newton_iterations_mean': self.sim.integrator.stats.newton_mean,
+            'newton_iterations_mean': solver['newton_mean'],
             **memory_usage(),
         }
         level, message = self._level, self.ended or 'running'
@@ -732,7 +782,7 @@ class SimNode(Node):
                 message = f'{message}; recording stopped: {self.record_error}'
         cmd: dict[str, Any] = {'steering_source': self.params['steering_source'],
                                **{f'commands_{k}': v for k, v in self.commands.items()},
-                               'steer_applied_rad': self.sim.steer,
+                               'steer_applied_rad': self._out['steer'],
                                'steer_saturated_steps': self._saturated,
                                'speed_reference': self.sim.commands.speed or self.sim.speed_ref}
         cmd_level, cmd_message = Level.OK, 'ok'
@@ -768,7 +818,7 @@ class SimNode(Node):
         self._level = max(self._level, level)
         ns = stamp_ns(self.sim.t)
         if ns != self._published_ns:
-            self._publish(self.sim.outputs(), ns)
+            self._publish(self._out, ns)
         now = time.monotonic()
         summary = self.stats.summary(now - self._wall0)
         text = summary_text(reason, summary)
@@ -776,7 +826,7 @@ class SimNode(Node):
         self.diagnostics(now)
         if self.rec is not None:
             end = {'reason': reason, **summary, 'wall_time': now - self._wall0,
-                   'steps': self.sim.integrator.stats.steps}
+                   'steps': self.sim.solver_stats()['steps']}
             self._record('close', end)
             self.rec = None
         self._next_republish = now + _REPUBLISH_PERIOD
@@ -896,6 +946,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     that cannot be computed).
     """
     ensure_ament_prefix_path()
+    # The recorder's writer thread holds the GIL for up to the switch interval (5 ms by default)
+    # when the stepping wants it back: 0.5 ms keeps that out of the publish lateness.
+    sys.setswitchinterval(_GIL_SWITCH_INTERVAL)
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         extra = remove_ros_args(['sim_node', *argv])[1:]

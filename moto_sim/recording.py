@@ -162,25 +162,34 @@ class _FileInfo:
 
 
 class _Worker:
-    """A daemon thread that runs jobs in submission order; callers wait for their result.
+    """A daemon thread that runs jobs in submission order: :meth:`call` waits for the result,
+    :meth:`post` does not (at most ``_POSTED_MAX`` posted jobs wait; more block the caller).
 
     Only the main thread runs Python signal handlers, so code running here is never interrupted by
     them; a caller interrupted while waiting leaves the job to complete consistently.
     """
 
+    _POSTED_MAX = 16  # x batch_size messages: what a hard kill can lose beyond the open split
+
     def __init__(self) -> None:
-        self._jobs: SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...], SimpleQueue[Any]]] = (
-            SimpleQueue()
-        )
+        self._jobs: SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...],
+                                      SimpleQueue[Any] | None]] = SimpleQueue()
+        self._slots = threading.BoundedSemaphore(self._POSTED_MAX)
         threading.Thread(target=self._serve, name='moto_sim-recorder', daemon=True).start()
 
     def _serve(self) -> None:
         while True:
             fn, args, reply = self._jobs.get()
             try:
-                reply.put((None, fn(*args)))
-            except BaseException as exc:  # handed to the caller
-                reply.put((exc, None))
+                value = fn(*args)
+            except BaseException as exc:  # handed to the caller (a posted job's is kept by fn)
+                if reply is not None:
+                    reply.put((exc, None))
+            else:
+                if reply is not None:
+                    reply.put((None, value))
+            if reply is None:
+                self._slots.release()
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         reply: SimpleQueue[tuple[BaseException | None, Any]] = SimpleQueue()
@@ -189,6 +198,10 @@ class _Worker:
         if exc is not None:
             raise exc
         return value
+
+    def post(self, fn: Callable[..., Any], *args: Any) -> None:
+        self._slots.acquire()
+        self._jobs.put((fn, args, None))
 
 
 @cache
@@ -249,7 +262,9 @@ class Recorder:
     time (a message stamped before the current split's start still goes into it) and a
     ``metadata.yaml`` rewritten after every finished split. ``metadata`` maps record names to
     str->str dicts written as MCAP Metadata records into every file. Messages are handed to the
-    writer thread in batches of ``batch_size`` (or on :meth:`flush`). Use from one thread.
+    writer thread in batches of ``batch_size`` without waiting for it (:meth:`flush` waits), so a
+    split's finishing (index, fsync) never stalls the caller; a write failure is raised by a later
+    write or by :meth:`close`. Use from one thread.
     ``opener`` creates each file the recorder writes, for binary writing (default: exclusive
     create); a raw stream is buffered.
     """
@@ -321,6 +336,7 @@ class Recorder:
         if not isinstance(topic, str) or not topic.startswith('/') or topic in self._by_key:
             raise ValueError(f'topic must be a new absolute name starting with "/", got {topic!r} '
                              f'(registered: {self._topics()})')
+        self.flush()  # the writer reads the channel list when it starts a split
         type_name = interface_name(msg_type)
         profiles = offered_qos_profiles(DEFAULT_QOS if qos is None else qos)
         type_hash = type_description_hash(type_name)
@@ -354,10 +370,10 @@ class Recorder:
         self._stage(self._channel(channel).id, data, stamp_ns)
 
     def flush(self) -> None:
-        """Hand the staged messages to the writer (they reach the file with their chunk)."""
-        batch = self._staged
-        if batch and not self._closed:
-            self._staged = []
+        """Hand the staged messages to the writer and wait until it has taken every message so
+        far (they reach the file with their chunk); a write failure is raised here."""
+        batch, self._staged = self._staged, []
+        if not self._closed:
             self._call(self._w_write, batch)
 
     def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
@@ -366,6 +382,7 @@ class Recorder:
         if name in self._records:
             raise ValueError(f'metadata record {name!r} already exists')
         record = _check_record(name, data)
+        self.flush()  # the writer reads the records when it starts a split
         self._records[name] = record
         self._call(self._w_add_metadata, name, record)
 
@@ -398,7 +415,7 @@ class Recorder:
         return [channel.topic for channel in self._channels]
 
     def _stage(self, channel_id: int, data: bytes, stamp_ns: int) -> None:
-        if not self._accepting:
+        if self._error is not None or not self._accepting:
             self._check_accepting()
         if stamp_ns.__class__ is not int:
             try:
@@ -411,11 +428,17 @@ class Recorder:
         staged = self._staged
         staged.append((channel_id, data, stamp_ns))
         if len(staged) >= self._batch_size:
-            self.flush()
+            # not waited for: a failure (kept by _w_run) is raised by the next write or close.
+            # Posted first, then taken off: a KeyboardInterrupt while post waits for a free
+            # slot leaves the batch staged for close() to write.
+            _worker_for(os.getpid()).post(self._w_run, self._w_write, staged)
+            self._staged = []
 
     def _check_accepting(self) -> None:
         if self._error is not None:
-            self._accepting = False
+            if self._accepting:  # a posted write failed: its error, reported once as it is
+                self._accepting = False
+                raise self._error
             raise RecordingError(f'recorder failed earlier: {self._error}', path=self._path,
                                  bytes_written=self._error.bytes_written)
         if not self._accepting:

@@ -38,6 +38,15 @@ QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 
+@pytest.fixture(scope='session', autouse=True)
+def compiled_kernels():
+    """Compile (or load) the numba kernels once, in this process: the node processes the tests
+    start load them from the cache instead of compiling them each (~15 s)."""
+    from moto_sim.core.fast import warm_up
+
+    warm_up()
+
+
 # -- two independent readers of a recording ----------------------------------------------------
 def read_mcap_ros2(path: Path) -> list[tuple[str, object, int, int, int]]:
     """(topic, msg, log_time, publish_time, sequence) of one .mcap file, by mcap + mcap_ros2."""

@@ -35,7 +35,7 @@ from moto_sim.messages import (
     MessageFactory,
     RunRecorder,
     record_headless,
-    stamp_ns,
+    stamps_ns,
 )
 from moto_sim.recording import Recorder, iter_messages
 from moto_sim.tables import comparison_table, paper_rms, percent_diff, settled
@@ -81,15 +81,15 @@ def write_synthetic(path, scenario, duration, values, fs=1000.0, skip=()):
     rec = RunRecorder(path, scenario=scenario, parameters={'mode': 'synthetic'},
                       segments=factory.segments)
     every = round(fs / 100.0)
-    for i in range(round(duration * fs) + 1):
-        if i in skip:
-            continue
-        t = i / fs
-        out = {**base, 't': t, **values(t)}
-        ns = stamp_ns(t)
-        rec.write_step(factory, out, ns)
+    steps = [i for i in range(round(duration * fs) + 1) if i not in skip]
+    rows = [{**base, 't': i / fs, **values(i / fs)} for i in steps]
+    ch = {k: np.array([row[k] for row in rows]) for k in base}
+    ns = stamps_ns(ch['t'])
+    full = factory.full_rate(ch, ns)
+    rec.write_full(full, ns)
+    for j, (i, out) in enumerate(zip(steps, rows, strict=True)):
         if i % every == 0:
-            rec.write_all(factory.live(out, ns, cones=False), ns)
+            rec.write_all(factory.live(out, int(ns[j]), cones=False), int(ns[j]))
     rec.close({'reason': 'synthetic'})
     return path
 

@@ -114,10 +114,30 @@ def test_road_and_rider_are_bit_identical(dlc):
         assert fast._road(m.rc, m.rp, x) == road.height_and_slope_scalar(x)
     rider = dlc.sim.rider
     work = np.zeros(10)
+    sf = dlc._initial[4].copy()
+    assert sf[fast.S_SPEED_REF] == dlc.sim.speed_ref
     for q, v, _ in random_states(dlc, rng, 300):
-        steer, roll_ref, torque = fast._rider(m.mp, m.rg, m.holds, m.smooth, m.iset, q, v, work)
+        steer, roll_ref, torque = fast._rider(m.mp, m.rg, m.holds, m.smooth, m.iset, sf, q, v,
+                                              work)
         assert (steer, roll_ref) == rider.steer(q, v)
         assert torque == rider.drive_torque(q, v, dlc.sim.speed_ref)
+
+
+@pytest.mark.parametrize('assist', [True, False])
+def test_command_steering_is_bit_identical(assist):
+    """The steering command with and without the balance assist, and a speed command."""
+    sc = load_scenario(SCENARIOS / 'paper_dlc.yaml', ['maneuver.duration=1'])
+    fs = fast.FastSimulation(sc, steering='command', balance_assist=assist)
+    m, sim = fs._model, fs.sim
+    sf = fs._initial[4].copy()
+    rng = np.random.default_rng(4)
+    for q, v, _ in random_states(fs, rng, 200):
+        cmd, speed = rng.uniform(-0.5, 0.5), rng.uniform(5.0, 15.0)
+        sf[fast.S_CMD_STEER], sf[fast.S_SPEED_REF] = cmd, speed
+        sim.commands.steer, sim.commands.speed = cmd, speed
+        sim._apply_inputs(q, v)
+        assert fast._inputs(m.mp, m.rg, m.holds, m.smooth, m.iset, sf, q, v, np.zeros(10)) == (
+            sim.steer, sim.roll_ref, sim.drive_torque)
 
 
 def test_finite_difference_jacobian(dlc):

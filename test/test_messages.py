@@ -11,6 +11,7 @@ from collections import Counter, defaultdict
 import numpy as np
 import pytest
 import yaml
+from rclpy.serialization import deserialize_message
 from scipy.spatial.transform import Rotation
 
 from moto_sim.config import config_dir, load_scenario
@@ -38,6 +39,13 @@ from moto_sim.recording import iter_messages, open_recording, read_metadata
 
 SCENARIOS = config_dir() / 'scenarios'
 ANGLES = [(0.3, -0.02, 1.2), (-0.5, 0.04, -2.5), (0.0, 0.0, 0.0), (0.7, 0.1, 3.0)]
+
+
+def decoded_live(sim, out, ns=0):
+    """MessageFactory.live at one instant, its CDR-encoded (full-rate) topics decoded."""
+    types = live_topics(sim.segment_names())
+    return {rel: deserialize_message(m, types[rel]) if isinstance(m, bytes) else m
+            for rel, m in MessageFactory(sim).live(out, ns, cones=False).items()}
 
 
 def rot(q):
@@ -150,7 +158,7 @@ def test_tyre_normal_loads_carry_the_weight_upright():
 
 def test_chassis_and_wheel_accelerations(turning):
     sim, _, out = turning
-    msgs = MessageFactory(sim).live(out, 0, cones=False)
+    msgs = decoded_live(sim, out)
     acc = msgs['chassis/accel']
     assert acc.header.frame_id == 'base_footprint'
     lin, ang = acc.accel.linear, acc.accel.angular
@@ -172,8 +180,7 @@ def test_imu_specific_force_rep145_and_covariances():
     for _ in range(20):
         sim.step()
     out = sim.outputs()
-    f = MessageFactory(sim)
-    msgs = f.live(out, stamp_ns(out['t']), cones=False)
+    msgs = decoded_live(sim, out, stamp_ns(out['t']))
     seat = msgs['seat/imu']
     assert seat.header.frame_id == 'seat'
     # at rest on a smooth road the accelerometer reads +g on z (REP 145), nothing on x, y
@@ -197,14 +204,18 @@ def test_imu_specific_force_rep145_and_covariances():
 
 def test_imu_in_a_lean_sees_the_lean_frame(turning):
     sim, _, out = turning
-    msgs = MessageFactory(sim).full_rate(out, 0)
+    msgs = decoded_live(sim, out)
     seat = msgs['seat/imu']
     la = seat.linear_acceleration
     assert (la.x, la.y, la.z) == (out['seat/specific_force/x'], out['seat/specific_force/y'],
                                   out['seat/specific_force/z'])
     assert rot(seat.orientation).apply([0, 0, 1.0])[1] > 0.2  # leaning left
     assert seat.angular_velocity.z > 0.1
-    assert set(msgs) == set(full_rate_topics(sim.segment_names()))
+    full = MessageFactory(sim).full_rate({k: np.array([v]) for k, v in out.items()},
+                                         np.array([0]))
+    assert set(full) == set(full_rate_topics(sim.segment_names()))
+    assert {rel: data[0] for rel, data in full.items()}.items() <= \
+        MessageFactory(sim).live(out, 0, cones=False).items()
 
 
 def test_markers_and_transform(turning):
@@ -271,9 +282,12 @@ def test_ticker_fires_once_per_period_at_the_first_step_after():
     assert fired == [0, 4, 7, 11, 14, 18]
 
 
-def _synthetic(n, fs, signal_z, g):
-    for i in range(n):
-        yield {'u': 10.0, 'x': 10.0 * i / fs, 'y': 0.0, 'seat/specific_force/z': g + signal_z[i]}
+def _synthetic(n, fs, signal_z, g, block=37):
+    """Output channels of a straight run at 10 m/s, in blocks of ``block`` rows."""
+    for i in range(0, n, block):
+        rows = np.arange(i, min(n, i + block))
+        yield {'u': np.full(rows.size, 10.0), 'x': 10.0 * rows / fs, 'y': np.zeros(rows.size),
+               'seat/specific_force/z': g + signal_z[rows]}
 
 
 def test_running_seat_a_w_equals_the_batch_iso_evaluation():
@@ -285,7 +299,7 @@ def test_running_seat_a_w_equals_the_batch_iso_evaluation():
     z = 0.8 * np.sin(2 * np.pi * 5.0 * t) + 0.3 * np.sin(2 * np.pi * 13.0 * t + 0.4)
     g = sim.scenario.motorcycle.gravity
     for out in _synthetic(n, fs, z, g):
-        stats.add(out)
+        stats.add_block(out)
     batch = apply_weighting(z, fs, 'Wk')[round(settle * fs):]
     assert stats.seat_a_w == pytest.approx(np.sqrt(np.mean(batch**2)), rel=1e-12)
     # and the weighting's gain: a_w^2 = sum (A_i |W(f_i)|)^2 / 2
@@ -301,7 +315,7 @@ def test_cones_struck_on_a_path_straight_through_the_course():
     fs, g = 1.0 / sim.dt, sim.scenario.motorcycle.gravity
     n = round(sim.course.x_end / 10.0 * fs)
     for out in _synthetic(n, fs, np.zeros(n), g):
-        stats.add(out)
+        stats.add_block(out)
     # y = 0 is beyond the right boundary of the side lane (gate 3) at every one of its cones
     gate3 = next(gt for gt in sim.course.gates if gt.index == 3)
     cones = sim.course.cones()
@@ -374,7 +388,7 @@ def test_integration_failure_ends_the_headless_run_with_the_reason(tmp_path):
     sc = load_scenario(SCENARIOS / 'paper_dlc.yaml',
                        ['integrator.max_iter=1', 'integrator.tol=1e-14'])
     rec = record_headless(sc, tmp_path / 'fail.mcap')
-    assert rec.end_reason.startswith('integration failed: Newton did not converge')
+    assert rec.end_reason.startswith('numerical divergence: Newton did not converge')
     assert read_metadata(rec.path)['moto_sim_end']['reason'] == rec.end_reason
     last = [m for _, m, _ in iter_messages(rec.path, ['/diagnostics'])][-1].status[0]
     assert last.level == 2 and last.message == rec.end_reason

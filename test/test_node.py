@@ -46,8 +46,10 @@ def test_pacer_schedules_steps_on_the_wall_clock():
     assert p.due(99.9995, 0.0, 0.001) == 0  # not yet
     assert p.due(100.0, 0.0, 0.001) == 1
     assert p.due(100.0025, 0.0, 0.001) == 3  # steps from t = 0, 0.001, 0.002 may start
-    p.done(100.0006, 0.001)  # state of t = 0.001 ready 0.4 ms early
-    p.done(100.0023, 0.002)  # 0.3 ms late: an overrun
+    p.computed(100.0002, 0.010)  # a block up to t = 0.010 computed 9.8 ms ahead
+    p.done(100.0006, 0.001)  # state of t = 0.001 published 0.4 ms early
+    p.computed(100.0021, 0.002)  # computed 0.1 ms after its time: an overrun
+    p.done(100.0023, 0.002)  # published 0.3 ms late
     assert p.lateness == pytest.approx([-0.0004, 0.0003])
     assert p.overruns == 1
     assert p.wall(0.5) == pytest.approx(100.5)
@@ -100,7 +102,10 @@ def test_default_parameter_file_mirrors_the_code_defaults():
     data = yaml.safe_load((config_dir() / 'sim_node.yaml').read_text())
     params = data['/**']['ros__parameters']
     node_params = {spec.name: spec.default for spec in PARAMETERS if spec.scenario_key is None}
-    assert params == node_params  # and no scenario parameter, which would override every scenario
+    # and of the scenario parameters, which override every scenario, only the backend: the node
+    # runs the compiled model whatever the scenario's (headless) choice
+    assert params.pop('backend') == 'numba'
+    assert params == node_params
     for name, value in params.items():
         assert type(value) is type(node_params[name]), name
 
@@ -283,10 +288,10 @@ def test_integration_failure_ends_the_run_with_an_error(procs, tmp_path):
     node = procs(node_args(_ns('fail'), f'scenario:={path}', 'time_mode:=fast',
                            'exit_on_finish:=true', f'record_dir:={tmp_path / "runs"}'), 'fail')
     assert node.wait(60) == 3, node.text
-    assert 'run ended (integration failed: Newton did not converge' in node.text
+    assert 'run ended (numerical divergence: Newton did not converge' in node.text
     (rec,) = (tmp_path / 'runs').iterdir()
     reason = read_metadata(rec)['moto_sim_end']['reason']
-    assert reason.startswith('integration failed: Newton did not converge at t = 0.001 s')
+    assert reason.startswith('numerical divergence: Newton did not converge at t = 0.001 s')
     last = [m for _, m, _ in iter_messages(rec, ['/diagnostics'])][-1]
     sim_status = next(s for s in last.status if s.name == 'moto_sim: simulation')
     assert sim_status.level == 2 and sim_status.message == reason

@@ -422,14 +422,13 @@ HARD_KILL_CHILD = CHILD_PRELUDE + '''
 rec = Recorder(sys.argv[1], metadata={'moto_sim': {'seed': '7'}}, split_seconds=0.01,
                chunk_size=4096, batch_size=8)
 a, b = rec.add_channel('/a', Float64), rec.add_channel('/imu', Imu)
-k = 0
-while len(rec.finished_files) < 3:
+for k in range(31):  # 10 ms splits: 0, 1, 2 of 20 messages each; t = 30 ms opens split 3
     rec.write(a, Float64(data=float(k)), k * 1_000_000)
     rec.write(b, Imu(), k * 1_000_000)
-    k += 1
 for _ in range(2000):  # the split in progress gets chunks on disk, but no summary
-    rec.write(b, Imu(), k * 1_000_000)
+    rec.write(b, Imu(), 30_000_000)
 rec.flush()
+assert len(rec.finished_files) == 3
 print('ready', flush=True)
 sys.stdin.read()
 '''
@@ -590,7 +589,10 @@ def test_disk_full_while_updating_metadata_yaml(tmp_path):
     with pytest.raises(RecordingError, match='disk full') as caught:
         for k in range(100):
             rec.write('/a', Float64(data=float(k)), k * DT_NS)
-    assert k == 30  # the first message of split 3 finished split 2
+        rec.flush()
+    # the first message of split 3 (k = 30) finished split 2; the failure there is raised by a
+    # later write or by flush (the writer thread does not hold the caller up)
+    assert k >= 30
     assert "['bag_2.mcap'] finished but unlisted" in str(caught.value)
     assert '2 finished split(s) listed' in str(caught.value)
     info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

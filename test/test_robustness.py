@@ -37,7 +37,7 @@ from moto_sim import cli
 from moto_sim.config import config_dir, load_scenario
 from moto_sim.core.simulation import Simulation
 from moto_sim.messages import RunStats, record_headless
-from moto_sim.recording import read_metadata
+from moto_sim.recording import _Worker, read_metadata
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIOS = config_dir() / 'scenarios'
@@ -321,7 +321,7 @@ def test_moto_sim_run_refuses_a_model_the_configuration_cannot_build(tmp_path, m
 LIMITS = {  # name -> (scenario base, changes, end reason prefix)
     'capsize': ('paper_dlc', CAPSIZE, 'capsize: |roll| = '),
     'lift_off': ('straight_class_a', LIFT_OFF, 'wheel lift-off: the front wheel has been off '),
-    'divergence': ('straight_class_a', DIVERGING, 'integration failed: non-finite '),
+    'divergence': ('straight_class_a', DIVERGING, 'numerical divergence: non-finite '),
 }
 
 
@@ -406,7 +406,10 @@ def test_sigkill_mid_run_keeps_the_finished_splits(client, procs, tmp_path):
     splits = listed_splits(bag)
     messages = assert_readable_by_both(bag)
     recorded = max(t for _, _, t in messages)
-    assert seen - recorded <= split * 1e9 + 10_000_000  # at most one split (+ a publish period)
+    # at most one split, the writer's queue (16 full-rate messages or more per 1 ms step) and a
+    # publish period
+    queued_ns = _Worker._POSTED_MAX * 128 / 16 * 1_000_000
+    assert seen - recorded <= split * 1e9 + queued_ns + 10_000_000
     unfinished = sorted(set(p.name for p in bag.glob('*.mcap')) - set(splits))
     assert len(unfinished) <= 1  # the split in progress: on disk, unreadable, not listed
     for name in unfinished:  # empty, or chunks without the summary
@@ -515,8 +518,11 @@ def test_run_stats_keep_a_bounded_track_with_the_same_cone_check():
 
     def ride(length: float) -> RunStats:
         stats = RunStats(sim)
-        for x in np.arange(0.0, length, dx):  # straight on, y = 0: strikes the side lane
-            stats.add({'u': dx * fs, 'x': float(x), 'y': 0.0, 'seat/specific_force/z': g})
+        x = np.arange(0.0, length, dx)  # straight on, y = 0: strikes the side lane
+        for i in range(0, x.size, 1000):  # in blocks of model steps, as the node feeds it
+            n = x[i:i + 1000].size
+            stats.add_block({'u': np.full(n, dx * fs), 'x': x[i:i + 1000], 'y': np.zeros(n),
+                             'seat/specific_force/z': np.full(n, g)})
         return stats
 
     short, long = ride(sim.course.x_end + 1.0), ride(3000.0)

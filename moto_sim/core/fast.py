@@ -46,12 +46,13 @@ from numba import njit
 
 from moto_sim.config import Scenario
 from moto_sim.core.coupled import apparent_gravity
+from moto_sim.core.course import Course
 from moto_sim.core.integrators import (
     IntegrationError,
     QuadraticNewmark,
     zero_mass_dofs,
 )
-from moto_sim.core.simulation import RunResult, Simulation
+from moto_sim.core.simulation import Block, RunResult, Simulation
 from moto_sim.core.vertical import CHASSIS_Z, FRONT_Z, PITCH, REAR_Z, rider_dof
 from moto_sim.core.virtual_rider import _SMOOTH_D
 
@@ -96,19 +97,23 @@ TIRE_KEYS = ('fz0', 'pcx1', 'pdx1', 'pdx2', 'pex1', 'pex2', 'pex3', 'pex4', 'pkx
  RIDE_START, RIDE_SPEED, RIDE_REAR, N_MODEL) = range(25)
 # Virtual rider: gains and derived constants (squares formed in Python as the reference does).
 (PREVIEW, PATH_W2, PATH_2ZW, ROLL_KP, ROLL_KD, SPEED_GAIN, MAX_STEER, MAX_ROLL, H_E, WHEELBASE,
- SPEED_REF, N_RIDER) = range(12)
+ N_RIDER) = range(11)
 # Integrator / run settings (floats).
 (DT, CA, CV, TOL, PQ, PV, PB1, PB2, PG1, PG2, DT_HINT, DURATION, X_END, MAX_ROLL_END,
  MAX_AIRBORNE, N_SET) = range(16)
 # Integer settings.
-(KIND, METHOD, NV, MAX_ITER, JAC_STEPS, CONTROL_EVERY, CONTINUOUS, BALANCE, HAS_COURSE,
- N_ISET) = range(10)
-# Mutable state, floats: time, Jacobian bookkeeping, held inputs, tyre-load Newton guesses.
-# The model's inputs (S_STEER, S_TORQUE) and the recorded ones (S_OUT_*) differ until the first
-# control update: Simulation reports zeros before it while the model already holds its inputs.
+(KIND, METHOD, NV, MAX_ITER, JAC_STEPS, CONTROL_EVERY, CONTINUOUS, BALANCE, HAS_COURSE, STEERING,
+ N_ISET) = range(11)
+# iset[STEERING]: the built-in virtual rider, or the steering command with or without the balance
+# assist (Simulation's steering='virtual_rider' | 'command' with balance_assist True | False).
+STEER_RIDER, STEER_ASSIST, STEER_RAW = range(3)
+# Mutable state, floats: time, Jacobian bookkeeping, held inputs, tyre-load Newton guesses,
+# the commands (steer, speed reference). The model's inputs (S_STEER, S_TORQUE) and the recorded
+# ones (S_OUT_*) differ until the first control update: Simulation reports zeros before it while
+# the model already holds its inputs.
 (S_T, S_JAC_T, S_CALL_T, S_STEER, S_ROLL_REF, S_TORQUE, S_OUT_STEER, S_OUT_ROLL_REF, S_OUT_TORQUE,
  S_GUESS_F, S_GUESS_R, S_ERR_T, S_ERR_R, S_ERR_SCALE, S_ERR_DZ, S_AIR_F, S_AIR_R, S_END,
- N_SF) = range(19)
+ S_CMD_STEER, S_SPEED_REF, N_SF) = range(21)
 # Mutable state, ints.
 (I_STEPS, I_CALLS, I_HAS_JAC, I_LU_OK, I_HAS_APREV, I_NSTEPS, I_NITER, I_NMAX, I_NEVAL, I_NSTAG,
  I_NJAC, I_ERR_IT, I_END_WHEEL, N_SI) = range(14)
@@ -302,7 +307,7 @@ def _path(holds, smooth, x, out, o):
 
 
 @jit
-def _rider(mp, rg, holds, smooth, iset, q, v, work):
+def _rider(mp, rg, holds, smooth, iset, sf, q, v, work):
     """VirtualRider.steer and drive_torque: (steer, roll reference, drive torque)."""
     nv = iset[NV]
     x_i, y_i, psi_i, phi_i = nv, nv + 1, nv + 2, nv + 3
@@ -335,10 +340,37 @@ def _rider(mp, rg, holds, smooth, iset, q, v, work):
         kd = rg[ROLL_KD] * k
         delta += -kp * (phi - phi_ref) - kd * (v[phi_i] - phid_ref)
     steer = max(-rg[MAX_STEER], min(rg[MAX_STEER], delta))
-    u = v[x_i] * math.cos(psi) + v[y_i] * math.sin(psi)
-    resist = mp[DRAG] * u * abs(u) + mp[FRR] * mp[MASS] * g
-    torque = mp[RR] * (mp[MASS] * rg[SPEED_GAIN] * (rg[SPEED_REF] - u) + resist)
-    return steer, phi_ref, torque
+    return steer, phi_ref, _drive_torque(mp, rg, nv, q, v, sf[S_SPEED_REF])
+
+
+@jit
+def _drive_torque(mp, rg, nv, q, v, speed_ref):
+    """VirtualRider.drive_torque."""
+    psi = q[nv + 2]
+    u = v[nv] * math.cos(psi) + v[nv + 1] * math.sin(psi)
+    resist = mp[DRAG] * u * abs(u) + mp[FRR] * mp[MASS] * mp[G]
+    return mp[RR] * (mp[MASS] * rg[SPEED_GAIN] * (speed_ref - u) + resist)
+
+
+@jit
+def _inputs(mp, rg, holds, smooth, iset, sf, q, v, work):
+    """Simulation._apply_inputs: (steer, roll reference, drive torque) of the steering source;
+    the command is sf[S_CMD_STEER], the speed reference sf[S_SPEED_REF]."""
+    if iset[STEERING] == STEER_RIDER:
+        return _rider(mp, rg, holds, smooth, iset, sf, q, v, work)
+    nv = iset[NV]
+    cmd = sf[S_CMD_STEER]
+    if iset[STEERING] == STEER_RAW:
+        steer, phi_ref = max(-rg[MAX_STEER], min(rg[MAX_STEER], cmd)), 0.0
+    else:  # VirtualRider.assist
+        psi = q[nv + 2]
+        u = max(v[nv] * math.cos(psi) + v[nv + 1] * math.sin(psi), 1.0)
+        phi_ref = -math.atan(u * u * cmd / (rg[WHEELBASE] * mp[G]))
+        phi_ref = max(-rg[MAX_ROLL], min(rg[MAX_ROLL], phi_ref))
+        k = rg[WHEELBASE] * rg[H_E] / (u * u)
+        delta = cmd - rg[ROLL_KP] * k * (q[nv + 3] - phi_ref) - rg[ROLL_KD] * k * v[nv + 3]
+        steer = max(-rg[MAX_STEER], min(rg[MAX_STEER], delta))
+    return steer, phi_ref, _drive_torque(mp, rg, nv, q, v, sf[S_SPEED_REF])
 
 
 # -- coupled model --------------------------------------------------------------------------------
@@ -466,8 +498,8 @@ def _residual(mp, rg, tp, rc, rp, mass_z, holds, smooth, iset, sf, q, v, a, whic
     continuous control the virtual rider is evaluated at (q, v) first and every tyre re-solved.
     (Plain array arguments: a namedtuple field read costs a reference-count round trip.)"""
     if iset[CONTINUOUS]:
-        sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE] = _rider(mp, rg, holds, smooth, iset, q, v,
-                                                            work)
+        sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE] = _rider(mp, rg, holds, smooth, iset, sf, q,
+                                                            v, work)
         which = _TIRES_BOTH
     if which:
         _tires(mp, tp, rc, rp, iset[NV], q, v, sf[S_STEER], sf, which, ts)
@@ -850,59 +882,99 @@ def _step(m, w, st):
 
 
 @jit
-def _advance(m, w, st, T, Q, V, A, U, i0, i1):
-    """Simulation.run's loop for rows i0 <= i < i1: store the row, stop if finished (capsize,
-    a wheel off the ground too long, course complete, duration: Simulation.finished's order),
-    else apply the inputs (every control_every steps) and step. Returns (status, rows)."""
-    q, v, a, _, sf, si = st
-    iset, setf, mp, rg, holds, smooth, work = m.iset, m.setf, m.mp, m.rg, m.holds, m.smooth, w.work
-    rc, rp, ts = m.rc, m.rp, w.ts
+def _store(st, T, Q, V, A, U, i, continuous):
+    """Row i of the histories: the state and the inputs it holds (recorded and applied steer)."""
+    q, v, a, _, sf, _ = st
+    T[i] = sf[S_T]
+    for j in range(q.shape[0]):
+        Q[i, j], V[i, j], A[i, j] = q[j], v[j], a[j]
+    if continuous:
+        U[i, 0], U[i, 1], U[i, 2] = sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE]
+    else:
+        U[i, 0], U[i, 1], U[i, 2] = sf[S_OUT_STEER], sf[S_OUT_ROLL_REF], sf[S_OUT_TORQUE]
+    U[i, 3] = sf[S_STEER]
+
+
+@jit
+def _end(m, w, st):
+    """Simulation.finished at the current state, in its order: capsize, a wheel off the ground
+    too long, course complete, duration; RUNNING if none."""
+    q, v, _, _, sf, si = st
+    iset, setf, mp, rc, rp, ts = m.iset, m.setf, m.mp, m.rc, m.rp, w.ts
     x_i = iset[NV]
     coupled = iset[KIND] == 0
-    continuous = iset[CONTINUOUS]
-    control = iset[KIND] == 0 and not continuous
-    for i in range(i0, i1):
-        T[i] = sf[S_T]
-        for j in range(q.shape[0]):
-            Q[i, j], V[i, j], A[i, j] = q[j], v[j], a[j]
-        if continuous:
-            U[i, 0], U[i, 1], U[i, 2] = sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE]
+    t = sf[S_T]
+    if coupled and abs(q[x_i + 3]) > setf[MAX_ROLL_END]:
+        sf[S_END] = abs(q[x_i + 3])
+        return DONE_CAPSIZE
+    for k in range(2):
+        if coupled:
+            fz = ts[k, T_N]  # the last evaluation was at this state
         else:
-            U[i, 0], U[i, 1], U[i, 2] = sf[S_OUT_STEER], sf[S_OUT_ROLL_REF], sf[S_OUT_TORQUE]
-        U[i, 3] = sf[S_STEER]
-        t = sf[S_T]
-        if coupled and abs(q[x_i + 3]) > setf[MAX_ROLL_END]:
-            sf[S_END] = abs(q[x_i + 3])
-            return DONE_CAPSIZE, i + 1
-        for k in range(2):
-            if coupled:
-                fz = ts[k, T_N]  # the last evaluation was at this state
-            else:
-                wheel, kk, c, load = _tire_consts(mp, k)
-                zr, zdr = _ride_road(mp, rc, rp, t, k)
-                fz = max(0.0, load + kk * (zr - q[wheel]) + c * (zdr - v[wheel]))
-            if fz > 0.0:
-                sf[S_AIR_F + k] = math.nan
-                continue
-            if math.isnan(sf[S_AIR_F + k]):
-                sf[S_AIR_F + k] = t
-            if t - sf[S_AIR_F + k] > setf[MAX_AIRBORNE]:
-                sf[S_END] = t - sf[S_AIR_F + k]
-                si[I_END_WHEEL] = k
-                return DONE_LIFTOFF, i + 1
-        if iset[HAS_COURSE] and q[x_i] >= setf[X_END]:
-            return DONE_COURSE, i + 1
-        if sf[S_T] >= setf[DURATION] - 1e-9:
-            return DONE_DURATION, i + 1
-        if control and si[I_STEPS] % iset[CONTROL_EVERY] == 0:
-            steer, roll_ref, torque = _rider(mp, rg, holds, smooth, iset, q, v, work)
-            sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE] = steer, roll_ref, torque
-            sf[S_OUT_STEER], sf[S_OUT_ROLL_REF], sf[S_OUT_TORQUE] = steer, roll_ref, torque
-        status = _step(m, w, st)
+            wheel, kk, c, load = _tire_consts(mp, k)
+            zr, zdr = _ride_road(mp, rc, rp, t, k)
+            fz = max(0.0, load + kk * (zr - q[wheel]) + c * (zdr - v[wheel]))
+        if fz > 0.0:
+            sf[S_AIR_F + k] = math.nan
+            continue
+        if math.isnan(sf[S_AIR_F + k]):
+            sf[S_AIR_F + k] = t
+        if t - sf[S_AIR_F + k] > setf[MAX_AIRBORNE]:
+            sf[S_END] = t - sf[S_AIR_F + k]
+            si[I_END_WHEEL] = k
+            return DONE_LIFTOFF
+    if iset[HAS_COURSE] and q[x_i] >= setf[X_END]:
+        return DONE_COURSE
+    if t >= setf[DURATION] - 1e-9:
+        return DONE_DURATION
+    return RUNNING
+
+
+@jit
+def _control_step(m, w, st):
+    """Simulation.step: the inputs sampled every control_every steps (zero-order hold), then
+    one integrator step."""
+    q, v, _, _, sf, si = st
+    iset = m.iset
+    if iset[KIND] == 0 and not iset[CONTINUOUS] and si[I_STEPS] % iset[CONTROL_EVERY] == 0:
+        steer, roll_ref, torque = _inputs(m.mp, m.rg, m.holds, m.smooth, iset, sf, q, v, w.work)
+        sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE] = steer, roll_ref, torque
+        sf[S_OUT_STEER], sf[S_OUT_ROLL_REF], sf[S_OUT_TORQUE] = steer, roll_ref, torque
+    status = _step(m, w, st)
+    if status == RUNNING:
+        si[I_STEPS] += 1
+    return status
+
+
+@jit
+def _advance(m, w, st, T, Q, V, A, U, i0, i1):
+    """Simulation.run's loop for rows i0 <= i < i1: store the row, stop if finished, else step.
+    Returns (status, rows)."""
+    continuous = m.iset[CONTINUOUS]
+    for i in range(i0, i1):
+        _store(st, T, Q, V, A, U, i, continuous)
+        status = _end(m, w, st)
+        if status == RUNNING:
+            status = _control_step(m, w, st)
         if status != RUNNING:
             return status, i + 1
-        si[I_STEPS] += 1
     return RUNNING, i1
+
+
+@jit
+def _block(m, w, st, T, Q, V, A, U, n):
+    """Up to n steps, each followed by its row and the end check (the node's order: step, then
+    look). Returns (status, rows)."""
+    continuous = m.iset[CONTINUOUS]
+    for i in range(n):
+        status = _control_step(m, w, st)
+        if status != RUNNING:
+            return status, i
+        _store(st, T, Q, V, A, U, i, continuous)
+        status = _end(m, w, st)
+        if status != RUNNING:
+            return status, i + 1
+    return RUNNING, n
 
 
 @jit
@@ -959,7 +1031,7 @@ def _accelerations(m, w, sf, q, v, a, zero_mass, lu, piv, x):
     a[:] = 0.0
     if iset[CONTINUOUS]:
         sf[S_STEER], sf[S_ROLL_REF], sf[S_TORQUE] = _rider(mp, rg, holds, smooth, iset,
-                                                            q, v, work)
+                                                            sf, q, v, work)
     nv = iset[NV]
     _tires(mp, tp, rc, rp, nv, q, v, sf[S_STEER], sf, _TIRES_BOTH, ts)
     _assemble(mp, tp, mass_z, nv, q, v, a, sf[S_STEER], sf[S_TORQUE], ts, f)
@@ -1035,18 +1107,25 @@ class FastSimulation:
 
     The reference :class:`Simulation` is built first and supplies every parameter, the initial
     state (and the quadratic method's Taylor start value) and the model's Jacobian bookkeeping,
-    so the compiled loop continues exactly where the Python one would start. Only the built-in
-    virtual rider steers (``Simulation``'s ``steering='virtual_rider'``, no commands).
+    so the compiled loop continues exactly where the Python one would start. ``steering`` and
+    ``balance_assist`` are Simulation's; :attr:`commands` (steer, speed) apply to the stepping
+    interface (:meth:`snapshot`, :meth:`advance`, the node's), which keeps its own live state;
+    ``run()`` always starts from the initial state.
 
     ``continuous_control=True`` evaluates the virtual rider inside every evaluation of f (a
     smooth function of the state) instead of sampling it at ``control_rate``: used by the
     work-precision study, which also integrates the first-order form (:meth:`ode`).
     """
 
-    def __init__(self, scenario: Scenario, *, continuous_control: bool = False) -> None:
+    def __init__(self, scenario: Scenario, *, continuous_control: bool = False,
+                 steering: str = 'virtual_rider', balance_assist: bool = True) -> None:
+        if continuous_control and steering != 'virtual_rider':
+            raise ValueError('continuous_control needs the virtual rider (steering='
+                             f"'virtual_rider'), got steering={steering!r}")
         self.scenario = scenario
         self.continuous_control = bool(continuous_control)
-        self.sim = sim = Simulation(scenario)
+        self.sim = sim = Simulation(scenario, steering=steering, balance_assist=balance_assist)
+        self.commands = sim.commands
         integ = sim.integrator
         state = sim.state
         a_prev = np.zeros_like(state.a)
@@ -1073,11 +1152,14 @@ class FastSimulation:
                 si[I_HAS_JAC] = 1
         si[I_HAS_APREV] = has_a_prev
         sf[S_AIR_F] = sf[S_AIR_R] = math.nan
+        sf[S_SPEED_REF] = sim.speed_ref
         self._initial = (state.q.copy(), state.v.copy(), state.a.copy(), a_prev, sf, si,
                          jac)
         self.kernel_time = math.nan
         self.jacobian_refreshes = 0  # finite-difference Jacobians formed by the last run()
         self.trajectory: tuple[np.ndarray, ...] | None = None
+        self._live: tuple[tuple, _Work, np.ndarray] | None = None  # snapshot() / advance()
+        self._rows = (np.zeros(0),)
 
     # -- packing -----------------------------------------------------------------------------------
     def _pack(self) -> tuple:
@@ -1115,7 +1197,7 @@ class FastSimulation:
             rg[ROLL_KD] = 2.0 * gains.roll_zeta * gains.roll_omega
             rg[SPEED_GAIN], rg[MAX_STEER], rg[MAX_ROLL] = (gains.speed_gain, gains.max_steer,
                                                            gains.max_roll_ref)
-            rg[H_E], rg[WHEELBASE], rg[SPEED_REF] = rider.h_e, rider.wheelbase, sim.speed_ref
+            rg[H_E], rg[WHEELBASE] = rider.h_e, rider.wheelbase
             holds = np.array(sim.path.holds, dtype=float)
             fd = np.array([(j, arg, _column_tires(kind, mdl.names[j], self.continuous_control))
                            for arg, (kind, cols) in enumerate((('q', mdl._q_cols),
@@ -1147,6 +1229,8 @@ class FastSimulation:
         iset[CONTROL_EVERY], iset[CONTINUOUS] = sim._control_every, self.continuous_control
         iset[BALANCE] = bool(mdl is not None and sim.rider.balance)
         iset[HAS_COURSE] = sim.course is not None and mdl is not None
+        iset[STEERING] = (STEER_RIDER if sim.steering == 'virtual_rider'
+                          else STEER_ASSIST if sim.balance_assist else STEER_RAW)
         jl = np.array(integ.J_linear, dtype=float)
         lu_lin = jl.copy()
         piv_lin = np.zeros(n, dtype=np.int64)
@@ -1203,17 +1287,89 @@ class FastSimulation:
         self.kernel_time = time.perf_counter() - t0
         T, Q, V, A, U = T[:rows], Q[:rows], V[:rows], A[:rows], U[:rows]
         self.trajectory = (T, Q, V, A, U)
-        channels = self._channels(T, Q, V, A, U)
+        channels = self._channels(T, Q, V, A, U, self._initial[4].copy())
         wall = time.perf_counter() - t0
-        si = state[5]
-        self.jacobian_refreshes = int(si[I_NJAC])
+        self.jacobian_refreshes = int(state[5][I_NJAC])
+        return RunResult(sc, channels, self._end_reason(status, state),
+                         self._solver_stats(state[5]), wall, self.sim.course)
+
+    # -- stepping (the node's interface, as Simulation's) -----------------------------------------
+    @property
+    def dt(self) -> float:
+        """Model step [s]."""
+        return self.sim.dt
+
+    @property
+    def t(self) -> float:
+        """Simulation time of the live state [s]."""
+        return float(self._live_state()[0][4][S_T])
+
+    @property
+    def course(self) -> Course | None:
+        """The scenario's course (None on a straight)."""
+        return self.sim.course
+
+    @property
+    def speed_ref(self) -> float:
+        """The scenario's reference speed [m/s]."""
+        return self.sim.speed_ref
+
+    @property
+    def steer_limit(self) -> float:
+        """Largest applied steer angle [rad] (Simulation.steer_limit)."""
+        return self.sim.steer_limit
+
+    def segment_names(self) -> list[str]:
+        """Names of the rider segments."""
+        return self.sim.segment_names()
+
+    def snapshot(self) -> Block:
+        """The live state as a one-row block, with the end check (Simulation.snapshot)."""
+        state, work, guess = self._live_state()
+        T, Q, V, A, U = self._buffers(1)
+        _store(state, T, Q, V, A, U, 0, self.continuous_control)
+        status = _end(self._model, work, state)
+        return Block(self._channels(T, Q, V, A, U, guess), self._block_end(status, state))
+
+    def advance(self, steps: int) -> Block:
+        """Up to ``steps`` steps of the live state with the current :attr:`commands`, each
+        followed by its row and the end check (Simulation.advance)."""
+        state, work, guess = self._live_state()
+        sf = state[4]
+        sf[S_CMD_STEER] = self.commands.steer or 0.0
+        speed = self.commands.speed
+        sf[S_SPEED_REF] = speed if speed is not None else self.sim.speed_ref
+        T, Q, V, A, U = self._buffers(steps)
+        status, rows = _block(self._model, work, state, T, Q, V, A, U, steps)
+        rows_ = (T[:rows], Q[:rows], V[:rows], A[:rows], U[:rows])
+        return Block(self._channels(*rows_, guess), self._block_end(status, state))
+
+    def solver_stats(self) -> dict[str, float]:
+        """Integrator work counters of the live state (Simulation.solver_stats)."""
+        return self._solver_stats(self._live_state()[0][5])
+
+    def _live_state(self) -> tuple[tuple, _Work, np.ndarray]:
+        if self._live is None:
+            state, work = self._fresh()
+            self._live = (state, work, self._initial[4].copy())
+        return self._live
+
+    def _buffers(self, rows: int) -> tuple[np.ndarray, ...]:
+        if self._rows[0].shape[0] < rows:
+            self._rows = (np.zeros(rows), *(np.zeros((rows, self.n)) for _ in range(3)),
+                          np.zeros((rows, 4)))
+        return self._rows
+
+    def _block_end(self, status: int, state: tuple) -> str | None:
+        return None if status == RUNNING else self._end_reason(status, state)
+
+    @staticmethod
+    def _solver_stats(si: np.ndarray) -> dict[str, float]:
         steps = int(si[I_NSTEPS])
-        stats = {'steps': steps, 'newton_iterations': int(si[I_NITER]),
-                 'newton_max': int(si[I_NMAX]),
-                 'newton_mean': int(si[I_NITER]) / steps if steps else 0.0,
-                 'evaluations': int(si[I_NEVAL]), 'stagnated': int(si[I_NSTAG])}
-        return RunResult(sc, channels, self._end_reason(status, state), stats, wall,
-                         self.sim.course)
+        return {'steps': steps, 'newton_iterations': int(si[I_NITER]),
+                'newton_max': int(si[I_NMAX]),
+                'newton_mean': int(si[I_NITER]) / steps if steps else 0.0,
+                'evaluations': int(si[I_NEVAL]), 'stagnated': int(si[I_NSTAG])}
 
     def _end_reason(self, status: int, state: tuple) -> str:
         """Simulation.finished's and run's end reasons, in their words."""
@@ -1254,8 +1410,9 @@ class FastSimulation:
                 f'{self._model.setf[DT]:.3g} s); check the load and the nonlinear terms, or '
                 'reduce dt')
 
-    def _channels(self, T, Q, V, A, U) -> dict[str, np.ndarray]:
-        """The channels of Simulation.outputs, per stored row."""
+    def _channels(self, T, Q, V, A, U, guess) -> dict[str, np.ndarray]:
+        """The channels of Simulation.outputs, per stored row (``guess``: the tyre-load Newton's
+        start values, carried from row to row)."""
         sim, sc = self.sim, self.scenario
         vert = sim.vert
         vi = vert.index
@@ -1293,8 +1450,7 @@ class FastSimulation:
         else:
             m = sim.model
             out = np.zeros((rows, N_OUT))
-            _lateral_outputs(self._model, Q, V, A, U, self._initial[4].copy(),
-                             np.zeros((2, N_T)), out)
+            _lateral_outputs(self._model, Q, V, A, U, guess, np.zeros((2, N_T)), out)
             g_eff = out[:, O_GEFF].copy()
             ch.update({'x': col(Q, m.X), 'y': col(Q, m.Y), 'yaw': col(Q, m.PSI),
                        'roll': col(Q, m.PHI), 'u': out[:, O_U].copy(), 'v': out[:, O_V].copy(),
@@ -1361,11 +1517,15 @@ def run_fast(scenario: Scenario, progress: Callable[[float], None] | None = None
 
 
 def warm_up() -> float:
-    """Compile (or load from the cache) the kernels on short coupled and ride runs; seconds."""
+    """Compile (or load from the cache) the kernels on short coupled and ride runs, whole and
+    step by step; seconds."""
     from moto_sim.config import config_dir, load_scenario
 
     t0 = time.perf_counter()
     base = config_dir() / 'scenarios'
     for name in ('paper_dlc.yaml', 'straight_class_a.yaml'):
-        FastSimulation(load_scenario(base / name, ['maneuver.duration=0.01'])).run()
+        fs = FastSimulation(load_scenario(base / name, ['maneuver.duration=0.01']))
+        fs.run()
+        fs.snapshot()
+        fs.advance(2)
     return time.perf_counter() - t0

@@ -92,6 +92,24 @@ class Commands:
     speed: float | None = None
 
 
+@dataclass(frozen=True)
+class Block:
+    """Rows of consecutive model steps: ``channels[name]`` (the :data:`Simulation.outputs`
+    names) over the rows, and why the run ended at the last row (None: it goes on)."""
+
+    channels: dict[str, np.ndarray]
+    end: str | None
+
+    @property
+    def rows(self) -> int:
+        """How many rows (steps) the block holds."""
+        return len(self.channels['t'])
+
+    def last(self) -> dict[str, float]:
+        """The outputs at the last row."""
+        return {k: float(v[-1]) for k, v in self.channels.items()}
+
+
 @dataclass
 class Simulation:
     """A scenario ready to step.
@@ -191,6 +209,39 @@ class Simulation:
             raise IntegrationError(f'numerical failure at t = {self.t:.6g} s ({exc}): the state '
                                    'diverged; reduce dt or check the scenario') from exc
         self._steps += 1
+
+    @property
+    def steer_limit(self) -> float:
+        """Largest applied steer angle [rad] (the rider's steering lock; inf: the ride-only
+        model does not steer)."""
+        return self.rider.gains.max_steer if self.model is not None else math.inf
+
+    def snapshot(self) -> Block:
+        """The current state as a one-row block, with :meth:`finished`'s verdict."""
+        out = self.outputs()
+        return Block({k: np.array([v]) for k, v in out.items()}, self.finished())
+
+    def advance(self, steps: int) -> Block:
+        """Up to ``steps`` steps, each followed by its outputs and :meth:`finished`; a failed
+        step (:class:`IntegrationError`) ends the block with 'numerical divergence: ...'."""
+        rows: list[dict[str, float]] = []
+        end = None
+        for _ in range(steps):
+            try:
+                self.step()
+            except IntegrationError as exc:
+                end = f'numerical divergence: {exc}'
+                break
+            rows.append(self.outputs())
+            end = self.finished()
+            if end:
+                break
+        keys = rows[0] if rows else self.outputs()
+        return Block({k: np.array([r[k] for r in rows]) for k in keys}, end)
+
+    def solver_stats(self) -> dict[str, float]:
+        """Integrator work counters (steps, Newton iterations, evaluations, ...)."""
+        return self.integrator.stats.as_dict()
 
     def finished(self) -> str | None:
         """Why the run is over, or None: 'course complete' and 'duration' are normal ends;
@@ -317,6 +368,18 @@ class RunResult:
         return 1.0 / self.scenario['integrator']['dt']
 
 
+def make_simulation(scenario: Scenario, *, steering: str = 'virtual_rider',
+                    balance_assist: bool = True) -> Simulation:
+    """The scenario's simulation on its ``integrator.backend``: :class:`Simulation` (python) or
+    the compiled :class:`~moto_sim.core.fast.FastSimulation` (numba), which steps through the
+    same interface (snapshot, advance, commands, solver_stats)."""
+    if scenario['integrator']['backend'] == 'numba':
+        from moto_sim.core.fast import FastSimulation
+
+        return FastSimulation(scenario, steering=steering, balance_assist=balance_assist)
+    return Simulation(scenario, steering=steering, balance_assist=balance_assist)
+
+
 def run(scenario: Scenario, progress: Callable[[float], None] | None = None,
         sim: Simulation | None = None) -> RunResult:
     """Run a scenario headless until it finishes; every model step is kept.
@@ -349,5 +412,5 @@ def run(scenario: Scenario, progress: Callable[[float], None] | None = None,
             next_report += 1.0
     wall = time.perf_counter() - t0
     channels = {k: np.asarray(vals) for k, vals in rows.items()}
-    return RunResult(scenario, channels, end or 'duration', sim.integrator.stats.as_dict(),
-                     wall, sim.course)
+    return RunResult(scenario, channels, end or 'duration', sim.solver_stats(), wall,
+                     sim.course)

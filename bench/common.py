@@ -1,0 +1,69 @@
+"""Helpers shared by the bench scripts: the ROS environment, the machine, scenarios, results.
+
+The scripts put bench/ on ``sys.path`` and ``import common`` (as run_all.py imports headless), so
+this works whether a script runs as ``python bench/x.py``, runs as a module or is imported.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+MACHINE_NOTE = 'shared 2-core machine: timing figures are noisy'
+
+_STRAIGHT_SCENARIO = """\
+name: bench_coupled_straight
+description: "bench: coupled straight, 10 m/s, class A, 12-DOF rider, Newmark dt 1 ms"
+model: coupled
+rider: 12dof
+integrator: {{method: newmark, dt: 0.001}}
+road: {{class: A, seed: 1, length: 10000.0}}
+maneuver: {{type: straight, speed: 10.0, duration: {duration}}}
+analysis: {{settle: 2.0}}
+"""
+
+
+def ros_environment() -> dict[str, str]:
+    """Loopback discovery and a domain id in 1..100 (kept when the caller set a valid one)."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    try:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', ''))
+    except ValueError:
+        domain = 0
+    if not 1 <= domain <= 100:
+        os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
+    return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+            'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}
+
+
+def loadavg() -> list[float]:
+    """The 1, 5 and 15 minute load averages (/proc/loadavg)."""
+    return [float(v) for v in Path('/proc/loadavg').read_text().split()[:3]]
+
+
+def machine_info() -> dict[str, Any]:
+    """The ``machine`` entry of a report: cores, Python and the load average now."""
+    return {'cpus': os.cpu_count(), 'python': platform.python_version(),
+            'loadavg_start': loadavg()}
+
+
+def straight_scenario(duration: float, comment: str) -> str:
+    """Scenario YAML, headed by ``# comment``: the coupled model (12-DOF rider, Newmark dt 1 ms)
+    ridden straight at 10 m/s on a class A road for ``duration`` s of sim time."""
+    return f'# {comment}\n' + _STRAIGHT_SCENARIO.format(duration=duration)
+
+
+def disk_size(path: Path) -> int:
+    """Bytes of a file, or of all files below a directory."""
+    if path.is_dir():
+        return sum(f.stat().st_size for f in path.rglob('*') if f.is_file())
+    return path.stat().st_size
+
+
+def write_json(path: Path, data: Any, default: Callable[[Any], Any] | None = None) -> None:
+    """Write ``data`` as indented JSON with a final newline (``default`` as in json.dumps)."""
+    path.write_text(json.dumps(data, indent=2, default=default) + '\n')

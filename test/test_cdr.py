@@ -1,0 +1,217 @@
+"""moto_sim.cdr: batch CDR encoding against rclpy's serialize_message / deserialize_message.
+
+``serialize_message`` (rmw_fastrtps_cpp) leaves alignment gaps and the bytes past the payload
+uninitialised, so outputs are compared on every other byte (``BatchEncoder.padding`` is checked
+against hand-computed layouts) and in full where a layout has no gaps.
+"""
+
+import os
+import re
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import AccelStamped, WrenchStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64, Header, UInt8
+from visualization_msgs.msg import Marker, MarkerArray
+
+from moto_sim.cdr import BatchEncoder, stamp_fields
+
+NUMPY_TYPES = {'double': 'float64', 'float': 'float32', 'boolean': 'bool', 'octet': 'uint8'}
+SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 1e308, -5e-324, -(2.0**53 + 2)]
+IMU_FRAMES = ['', 'seat', 'abc', 'rider/pelvis', 'rider/diaphragm', 'rider/thigh', 'Sitz/Rücken']
+
+
+def numeric_fields(msg_type: type, prefix: str = '') -> dict[str, str]:
+    """Dotted path -> numpy type of every numeric field and fixed-size numeric array."""
+    fields = {}
+    for name, kind in msg_type.get_fields_and_field_types().items():
+        base, bracket, size = kind.partition('[')
+        if base in NUMPY_TYPES or base.startswith(('int', 'uint')):
+            if not size.startswith('<='):
+                fields[prefix + name] = NUMPY_TYPES.get(base, base)
+        elif '/' in kind and not bracket:
+            fields |= numeric_fields(type(getattr(msg_type(), name)), f'{prefix}{name}.')
+    return fields
+
+
+def resolve(msg, path: str) -> tuple[object, str]:
+    *parents, name = path.split('.')
+    for parent in parents:
+        msg = getattr(msg, parent)
+    return msg, name
+
+
+def random_values(template, n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Random values of every numeric field: extreme integers, special and negative doubles."""
+    values = {}
+    for path, kind in numeric_fields(type(template)).items():
+        size = np.size(getattr(*resolve(template, path)))
+        shape = (n, size) if isinstance(getattr(*resolve(template, path)), np.ndarray) else (n,)
+        if kind.startswith(('int', 'uint')):
+            info = np.iinfo(kind)
+            column = rng.integers(info.min, info.max, shape, dtype=kind, endpoint=True)
+            column.flat[:3] = [info.min, info.max, 0]
+        else:
+            column = rng.normal(0.0, 1e3, shape)
+            column.flat[rng.choice(column.size, len(SPECIAL), replace=False)] = SPECIAL
+        values[path] = column
+    return values
+
+
+def build(template, values: dict[str, np.ndarray], i: int):
+    """The rclpy message of sample ``i``: a copy of the template with the values set."""
+    msg = deserialize_message(serialize_message(template), type(template))
+    for path, column in values.items():
+        setattr(*resolve(msg, path), column[i].tolist())
+    return msg
+
+
+def check(template, values: dict[str, np.ndarray]) -> BatchEncoder:
+    """Encode ``values``; compare every message with serialize_message and decode it back."""
+    encoder = BatchEncoder(template, list(values))
+    encoded = encoder.encode(values)
+    n = len(next(iter(values.values())))
+    assert len(encoded) == n
+    data = ~encoder.padding
+    for i, message in enumerate(encoded):
+        expected = build(template, values, i)
+        reference = serialize_message(expected)
+        assert len(message) == len(reference) == encoder.size
+        ours, theirs = np.frombuffer(message, np.uint8), np.frombuffer(reference, np.uint8)
+        np.testing.assert_array_equal(ours[data], theirs[data])
+        assert not ours[encoder.padding].any()
+        if data.all():
+            assert message == reference
+        decoded = deserialize_message(message, type(template))
+        if not any(np.isnan(column[i]).any() for column in values.values()):
+            assert decoded == expected
+        for path, column in values.items():
+            np.testing.assert_array_equal(getattr(*resolve(decoded, path)), column[i], path)
+    return encoder
+
+
+@pytest.mark.parametrize('frame_id', IMU_FRAMES)
+def test_imu(frame_id):
+    template = Imu(header=Header(frame_id=frame_id))
+    template.orientation_covariance[0] = -1.0  # kept when not among the fields
+    values = random_values(template, 40, np.random.default_rng(len(frame_id)))
+    del values['orientation_covariance']
+    check(template, values)
+
+
+@pytest.mark.parametrize(('template', 'gaps'), [
+    (AccelStamped(header=Header(frame_id='seat')), 7),
+    (WrenchStamped(header=Header(frame_id='rider/pelvis')), 7),
+    (Float64(), 0),
+    (Odometry(header=Header(frame_id='odom'), child_frame_id='rider/pelvis'), 3 + 3),
+    (Odometry(header=Header(frame_id='abc'), child_frame_id='abc'), 0),
+])
+def test_messages(template, gaps):
+    encoder = check(template, random_values(template, 30, np.random.default_rng(gaps)))
+    assert encoder.padding.sum() == gaps
+
+
+@pytest.mark.parametrize(('frame_id', 'gap'), [
+    ('', 3), ('abc', 0), ('seat', 7), ('rider/thigh', 0), ('rider/pelvis', 7),
+    ('rider/diaphragm', 4), ('Sitz/Rücken', 7),  # 12 UTF-8 bytes
+])
+def test_imu_layout(frame_id, gap):
+    """Stamp, uint32 length, bytes and NUL, then 37 doubles aligned to 8 after the 4-byte header."""
+    encoder = BatchEncoder(Imu(header=Header(frame_id=frame_id)), ['linear_acceleration.z'])
+    end = 4 + 8 + 4 + len(frame_id.encode()) + 1
+    assert np.flatnonzero(encoder.padding).tolist() == list(range(end, end + gap))
+    assert encoder.size == end + gap + 37 * 8
+    assert serialize_message(Imu())[:4] == b'\x00\x01\x00\x00'
+
+
+def test_fixed_size_types_are_rounded_to_4_bytes():
+    encoder = check(UInt8(), {'data': np.array([0, 7, 255], np.uint8)})
+    assert encoder.size == 8
+    assert np.flatnonzero(encoder.padding).tolist() == [5, 6, 7]
+
+
+def test_sequences_and_strings_from_the_template():
+    """rmw's length aligns empty sequences of doubles, the data does not: 12 bytes more."""
+    template = JointState(header=Header(frame_id='x'), name=['abcde', 'f'], velocity=[1.0, -2.0])
+    values = stamp_fields(np.array([0, -1, 10**18]))
+    encoder = check(template, values)
+    assert encoder.padding[-12:].all() and not encoder.padding[-13]
+    decoded = deserialize_message(encoder.encode(values)[1], JointState)
+    assert (decoded.name, list(decoded.velocity), list(decoded.effort)) == (
+        ['abcde', 'f'], [1.0, -2.0], [])
+
+
+def test_no_samples():
+    assert BatchEncoder(Float64(), ['data']).encode({'data': np.zeros(0)}) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(frame_id=st.text(st.characters(exclude_characters='\x00', exclude_categories=['Cs']),
+                        max_size=20),
+       samples=st.lists(st.tuples(st.integers(-2**31 * 10**9, 2**31 * 10**9 - 1),
+                                  st.floats(width=64)), min_size=1, max_size=4))
+def test_accel_any_frame_and_values(frame_id, samples):
+    ns, z = zip(*samples, strict=True)
+    check(AccelStamped(header=Header(frame_id=frame_id)),
+          {**stamp_fields(np.array(ns)), 'accel.linear.z': np.array(z)})
+
+
+def test_stamp_fields():
+    ns = np.array([-1, 0, 10**9 - 1, 10**9, (2**31 - 1) * 10**9 + 999_999_999, -2**31 * 10**9])
+    fields = stamp_fields(ns)
+    assert fields['header.stamp.sec'].dtype == np.int32
+    assert fields['header.stamp.nanosec'].dtype == np.uint32
+    assert fields['header.stamp.sec'].tolist() == [-1, 0, 0, 1, 2**31 - 1, -2**31]
+    assert fields['header.stamp.nanosec'].tolist() == [999_999_999, 0, 999_999_999, 0,
+                                                       999_999_999, 0]
+    with pytest.raises(ValueError, match=r"'header\.stamp\.sec': values outside the int32"):
+        stamp_fields(np.array([2**31 * 10**9]))
+
+
+@pytest.mark.parametrize(('template', 'path', 'why'), [
+    (Imu(), 'orientation.q', 'not a field of sensor_msgs/msg/Imu'),
+    (Imu(), 'header.frame_id', 'is a string'),
+    (Imu(), 'orientation', 'is a message'),
+    (Imu(), 'header.frame_id.size', "inside 'header.frame_id'"),
+    (JointState(), 'position', 'is a variable-length sequence'),
+    (MarkerArray(markers=[Marker()]), 'markers.pose.position.x', "inside 'markers'"),
+])
+def test_refused_fields(template, path, why):
+    with pytest.raises(ValueError, match=why) as error:
+        BatchEncoder(template, [path])
+    assert repr(path) in str(error.value)
+    assert 'numeric fields of' in str(error.value)
+
+
+def test_refused_field_lists():
+    with pytest.raises(ValueError, match='no fields'):
+        BatchEncoder(Float64(), [])
+    with pytest.raises(ValueError, match='repeat'):
+        BatchEncoder(Float64(), ['data', 'data'])
+
+
+def test_refused_values():
+    encoder = BatchEncoder(Imu(), ['header.stamp.sec', 'header.stamp.nanosec',
+                                   'orientation_covariance'])
+    good = {**stamp_fields(np.arange(3)), 'orientation_covariance': np.zeros((3, 9))}
+    assert len(encoder.encode(good)) == 3
+    bad = {
+        "no values for ['header.stamp.nanosec']":
+            {k: v for k, v in good.items() if k != 'header.stamp.nanosec'},
+        "{'orientation_covariance': (4, 9)}": {**good, 'orientation_covariance': np.zeros((4, 9))},
+        "{'header.stamp.nanosec': (2,)}": {**good, 'header.stamp.nanosec': np.arange(2)},
+        "{'orientation_covariance': (3,)}": {**good, 'orientation_covariance': np.zeros(3)},
+        "'header.stamp.sec': values outside": {**good, 'header.stamp.sec': np.full(3, 2**31)},
+        "'header.stamp.nanosec': float64": {**good, 'header.stamp.nanosec': np.zeros(3)},
+    }
+    for message, values in bad.items():
+        with pytest.raises(ValueError, match=re.escape(message)):
+            encoder.encode(values)
