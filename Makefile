@@ -34,7 +34,7 @@ bench: venv
 	$(PY) bench/run_all.py
 
 lint: venv
-	$(PY) -m ruff check moto_sim test
+	$(PY) -m ruff check moto_sim test bench examples setup.py
 
 test: lint
 	$(PY) -m pytest -q

@@ -22,7 +22,8 @@ setup(
     zip_safe=True,
     maintainer='moto_sim developers',
     maintainer_email='dev@moto-sim.local',
-    description='Coupled motorcycle and seated-rider simulator with a ROS 2 node and MCAP recording.',
+    description=('Coupled motorcycle and seated-rider simulator with a ROS 2 node and MCAP '
+                 'recording.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
