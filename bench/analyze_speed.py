@@ -10,10 +10,11 @@ default, the provenance record of a coupled straight-running scenario, the ``mot
 record) receives, for every 1 ms model step, the 16 full-rate channels (13 Imu, 3 AccelStamped of
 the 12-DOF rider), every 10 ms the live topics (Odometry, TransformStamped, WrenchStamped, Imu,
 AccelStamped, MarkerArray) and ``/clock``, every second ``/diagnostics``. Each channel's CDR comes
-from a message built by :class:`moto_sim.messages.MessageFactory` from a real model state and
-serialized by rclpy once; per message only the header stamps (found by a sentinel stamp) and,
-on the full-rate channels, the accelerations (sinusoids + noise about +g on z) are patched with
-numpy, and the bytes go through ``Recorder.write_serialized``.
+from :class:`moto_sim.messages.MessageFactory` at a real model state, once (the full-rate
+channels' bytes as ``full_rate`` encodes them, the other messages serialized by rclpy); per
+message only the header stamps (found by a sentinel stamp) and, on the full-rate channels, the
+accelerations (sinusoids + noise about +g on z) are patched with numpy, and the bytes go through
+``Recorder.write_serialized``.
 
 Timed: the analysis entry point of moto_sim/analysis.py, (a) as a fresh process running
 ``moto-sim analyze RECORDING`` when the CLI has that subcommand, else
@@ -72,7 +73,7 @@ class _Template:
     def __init__(self, topic: str, msg: Any, doubles: int = 0) -> None:
         from rclpy.serialization import serialize_message
 
-        data = serialize_message(msg)
+        data = msg if msg.__class__ is bytes else serialize_message(msg)
         self.topic = topic
         self.row = np.frombuffer(data, dtype=np.uint8)
         self.stamps = [i for i in range(len(data) - 7) if data[i:i + 8] == SENTINEL]
@@ -120,6 +121,7 @@ def generate(path: Path, minutes: float) -> dict[str, Any]:
         RunRecorder,
         diagnostic_array,
         diagnostic_status,
+        to_time,
     )
 
     wall0 = time.perf_counter()
@@ -128,15 +130,15 @@ def generate(path: Path, minutes: float) -> dict[str, Any]:
         file.write_text(SCENARIO)
         scenario = load_scenario(file)
     sim = Simulation(scenario)
-    for _ in range(200):
-        sim.step()
-    out = sim.outputs()
+    block = sim.advance(200).channels
+    row = {k: v[-1:] for k, v in block.items()}  # the state after 200 steps, as one row
+    out = {k: float(v[0]) for k, v in row.items()}
     factory = MessageFactory(sim)
     g = scenario.motorcycle.gravity
     ns0 = 123456789 * 1_000_000_000 + 987654321
-    full = factory.full_rate(out, ns0)
-    live = factory.live(out, ns0, cones=False)
-    live_cones = factory.live(out, ns0, cones=True)['markers']
+    full = {rel: data[0] for rel, data in factory.full_rate(row, np.array([ns0])).items()}
+    live = factory.live(out, ns0, cones=False, full=full)
+    live_cones = factory.live(out, ns0, cones=True, full=full)['markers']
     rec = RunRecorder(path, scenario=scenario, segments=factory.segments, split_seconds=10.0,
                       parameters={'mode': 'bench_synthetic', 'publish_rate': 100.0,
                                   'record_full_rate': True, 'split_seconds': 10.0})
@@ -144,7 +146,7 @@ def generate(path: Path, minutes: float) -> dict[str, Any]:
                         else 12 * 8) for rel, msg in full.items()]
     live_t = [_Template('/' + rel, msg) for rel, msg in live.items()]
     cones_t = _Template('/markers', live_cones)
-    clock_t = _Template(CLOCK_TOPIC, Clock(clock=full['seat/imu'].header.stamp))
+    clock_t = _Template(CLOCK_TOPIC, Clock(clock=to_time(ns0)))
     diag_t = _Template(DIAGNOSTICS_TOPIC, diagnostic_array(ns0, [diagnostic_status(
         'moto_sim: run', 0, 'running', {'sim_time': 1.0, 'real_time_factor': 1.0})]))
     write = rec.recorder.write_serialized

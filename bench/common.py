@@ -57,6 +57,12 @@ def straight_scenario(duration: float, comment: str) -> str:
     return f'# {comment}\n' + _STRAIGHT_SCENARIO.format(duration=duration)
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` [s] (/proc/<pid>/stat utime, stime)."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 def disk_size(path: Path) -> int:
     """Bytes of a file, or of all files below a directory."""
     if path.is_dir():

@@ -6,11 +6,12 @@ recording on (full-rate channels included).
 
 For each case the benchmark starts ``sim_node`` as a subprocess (coupled model, 12-DOF rider,
 Newmark, dt 1 ms, straight class A road at 10 m/s, steering by the virtual rider, recording to a
-temporary directory with the node's default 10 s splits), subscribes to ``/diagnostics`` in this
-process and samples the node process's CPU (``/proc/<pid>/stat`` utime + stime) and RSS
-(``/proc/<pid>/status``) once a second, then stops it with SIGINT. The first diagnostics windows
-(``--warmup``) are not measured. Cases: ``realtime`` and ``scaled`` at real_time_factor 0.5 and
-0.25, so the figures show where the node is real-time capable today.
+temporary directory with the node's default 10 s splits; the node's default model backend unless
+``--backend``, the backend the node reports is recorded per case), subscribes to
+``/diagnostics`` in this process and samples the node process's CPU (``/proc/<pid>/stat`` utime
++ stime) and RSS (``/proc/<pid>/status``) once a second, then stops it with SIGINT. The first
+diagnostics windows (``--warmup``) are not measured. Cases: ``realtime`` and ``scaled`` at
+real_time_factor 0.5 and 0.25, so the figures show where the node is real-time capable today.
 
 Figures per case (over the measured diagnostics windows; the node reports its timing every
 second of wall time):
@@ -20,9 +21,13 @@ second of wall time):
 - skipped steps: the model never skips a step (fixed dt), but the Pacer drops the deficit when it
   falls more than ``max_lag`` behind (``schedule_resets``, ``deficit_dropped_s``); the sim time
   so given up, in steps of dt, is what "skipped steps" counts here;
-- step lateness p50/p95/p99/max [ms]: the node computes percentiles per window; the target uses
-  the WORST window's p99 (conservative; the windows cannot be merged exactly), and the median of
-  the window p99s is reported too; overrun fraction = overrun steps / steps;
+- lateness p50/p95/p99/max [ms]: the node steps one block per publish period (10 steps) and
+  holds its last state until its scheduled wall time; the lateness is how long after that time
+  each state is published (``step_lateness_*``: about 100 per 1 s window). The node computes
+  percentiles per window; the target uses the WORST window's p99 (conservative; the windows
+  cannot be merged exactly), and the median of the window p99s is reported too; overrun
+  fraction = overruns (a block's last state computed after its scheduled time) / published
+  states (the publish instants in the measured sim time);
 - CPU [% of one core] = utime + stime increase / wall time, and the median of 1 s samples;
 - memory: RSS at the start and the end and the least-squares slope [MB/min]; "flat" here means
   under 2 MB of growth per 10 minutes (a choice of this benchmark).
@@ -39,7 +44,6 @@ import itertools
 import json
 import math
 import os
-import platform
 import shutil
 import signal
 import statistics
@@ -51,42 +55,33 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'bench'))
+
+from common import (  # noqa: E402
+    MACHINE_NOTE,
+    cpu_seconds,
+    disk_size,
+    loadavg,
+    machine_info,
+    ros_environment,
+    straight_scenario,
+    write_json,
+)
+
 OUT_JSON = Path(__file__).resolve().with_suffix('.json')
 VENV_BIN = Path(sys.executable).parent
 SIM_NODE = VENV_BIN / 'sim_node'
 TICK = os.sysconf('SC_CLK_TCK')
 PAGE_MB = 1.0 / (1024 * 1024)
 
-SCENARIO = """\
-# bench/node_realtime.py: the coupled model ridden straight for as long as the benchmark runs
-name: bench_coupled_straight
-description: "bench: coupled straight, 10 m/s, class A, 12-DOF rider, Newmark dt 1 ms"
-model: coupled
-rider: 12dof
-integrator: {method: newmark, dt: 0.001}
-road: {class: A, seed: 1, length: 10000.0}
-maneuver: {type: straight, speed: 10.0, duration: 36000.0}
-analysis: {settle: 2.0}
-"""
+SCENARIO = straight_scenario(36000.0, 'bench/node_realtime.py: the coupled model ridden '
+                             'straight for as long as the benchmark runs')
+PUBLISH_RATE = 100.0  # Hz
 
 TARGETS = {'rtf_tolerance': 0.002, 'p99_lateness_ms': 2.0, 'cpu_percent': 50.0,
            'memory_growth_mb_per_10min': 2.0}
 FULL = {'realtime_s': 600.0, 'scaled_s': 180.0, 'warmup': 3}
 QUICK = {'realtime_s': 18.0, 'scaled_s': 10.0, 'warmup': 2}
-
-
-# -- ROS environment ----------------------------------------------------------------------------
-def ros_environment() -> dict[str, str]:
-    """Loopback discovery and a domain id in 1..100 (kept when the caller set a valid one)."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    try:
-        domain = int(os.environ.get('ROS_DOMAIN_ID', ''))
-    except ValueError:
-        domain = 0
-    if not 1 <= domain <= 100:
-        os.environ['ROS_DOMAIN_ID'] = str(os.getpid() % 100 + 1)
-    return {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
-            'ROS_DOMAIN_ID': os.environ['ROS_DOMAIN_ID']}
 
 
 # -- /proc ---------------------------------------------------------------------------------------
@@ -124,12 +119,6 @@ def node_pid(popen: subprocess.Popen, timeout: float = 10.0) -> int:
     return popen.pid
 
 
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process [s]."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
-
-
 def rss_mb(pid: int) -> float:
     for line in Path(f'/proc/{pid}/status').read_text().splitlines():
         if line.startswith('VmRSS:'):
@@ -143,10 +132,6 @@ def machine_cpu() -> tuple[float, float]:
     idle = parts[3] + parts[4]
     total = sum(parts[:8])
     return (total - idle) / TICK, total / TICK
-
-
-def loadavg() -> list[float]:
-    return [float(v) for v in Path('/proc/loadavg').read_text().split()[:3]]
 
 
 # -- one case ------------------------------------------------------------------------------------
@@ -170,7 +155,7 @@ def _slope(xs: list[float], ys: list[float]) -> float:
 
 
 def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, workdir: Path,
-             scenario: Path, steering: str, keep: bool) -> dict[str, Any]:
+             scenario: Path, steering: str, backend: str | None, keep: bool) -> dict[str, Any]:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
@@ -179,9 +164,11 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
 
     record_dir = workdir / f'rec_{name}'
     params = {'scenario': str(scenario), 'time_mode': mode, 'real_time_factor': float(rtf),
-              'publish_rate': 100.0, 'record': True, 'record_dir': str(record_dir),
+              'publish_rate': PUBLISH_RATE, 'record': True, 'record_dir': str(record_dir),
               'record_full_rate': True, 'steering_source': steering, 'exit_on_finish': False,
               'command_timeout': 0.0}
+    if backend is not None:
+        params['backend'] = backend
     args = []
     for key, value in params.items():
         text = json.dumps(value) if isinstance(value, bool) else str(value)
@@ -259,11 +246,11 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
         node.destroy_node()
         context.try_shutdown()
         log.close()
-    size_mb = sum(f.stat().st_size for f in record_dir.rglob('*') if f.is_file()) * PAGE_MB \
-        if record_dir.exists() else 0.0
+    size_mb = disk_size(record_dir) * PAGE_MB if record_dir.exists() else 0.0
     if not keep:
         shutil.rmtree(record_dir, ignore_errors=True)
     result: dict[str, Any] = {'case': name, 'time_mode': mode, 'rtf_requested': rtf,
+                              'backend': windows[-1].get('backend') if windows else None,
                               'node_pid_was_popen_pid': pid == popen.pid, 'exit_code': exit_code,
                               'end': end_reason, 'recording_mb': round(size_mb, 1)}
     if start is None:
@@ -281,6 +268,7 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
                     if b['real_time_factor_achieved'] > 0)
     d_steps = last['steps'] - first['steps']
     dt = first['dt']
+    published = max(round(d_sim * PUBLISH_RATE), 1)  # publish instants in the measured span
     dropped = last['deficit_dropped_s'] - first['deficit_dropped_s']
     p99 = [w['step_lateness_p99_ms'] for w in later]
     in_window = [s for s in samples if first['_wall'] <= s[0] <= last['_wall']]
@@ -309,8 +297,9 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
         'schedule_resets': int(last['schedule_resets'] - first['schedule_resets']),
         'deficit_dropped_s': round(dropped, 4),
         'skipped_steps': round(dropped / dt),
-        'overrun_fraction': round((last['step_overruns'] - first['step_overruns'])
-                                  / max(d_steps, 1), 4),
+        'published_states': published,
+        'overrun_fraction': round((last['step_overruns'] - first['step_overruns']) / published,
+                                  4),
         'lateness_p50_ms_median': round(_median([w['step_lateness_p50_ms'] for w in later]), 3),
         'lateness_p95_ms_median': round(_median([w['step_lateness_p95_ms'] for w in later]), 3),
         'lateness_p99_ms_median': round(_median(p99), 3),
@@ -356,15 +345,16 @@ def evaluate(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 def print_case(r: dict[str, Any]) -> None:
     print(f'\n== {r["case"]} (time_mode {r["time_mode"]}, requested rtf '
-          f'{r["rtf_requested"]:g}) ==')
+          f'{r["rtf_requested"]:g}, backend {r["backend"]}) ==')
     if 'error' in r:
         print(f'  FAILED: {r["error"]}\n{r["log_tail"]}')
         return
     print(f'  measured {r["measured_wall_s"]:.0f} s wall, {r["windows"]} windows, '
-          f'{r["steps"]} steps; rtf windows median {r["rtf_window_median"]:.4f} '
-          f'[{r["rtf_window_min"]:.4f}, {r["rtf_window_max"]:.4f}]; overruns '
-          f'{r["overrun_fraction"]:.1%}; lateness p50/p95 median {r["lateness_p50_ms_median"]:.2f}'
-          f'/{r["lateness_p95_ms_median"]:.2f} ms; CPU {r["cpu_ms_per_step"]:.2f} ms/step')
+          f'{r["steps"]} steps ({r["published_states"]} published); rtf windows median '
+          f'{r["rtf_window_median"]:.4f} [{r["rtf_window_min"]:.4f}, '
+          f'{r["rtf_window_max"]:.4f}]; overruns {r["overrun_fraction"]:.1%} of published '
+          f'states; lateness p50/p95 median {r["lateness_p50_ms_median"]:.2f}'
+          f'/{r["lateness_p95_ms_median"]:.2f} ms; CPU {r["cpu_ms_per_step"]:.3f} ms/step')
     print(f'  machine: {r["machine_busy_percent_of_one_core"]:.0f} % of one core busy (2 cores), '
           f'others {r["others_percent_of_one_core"]:.0f} %, loadavg {r["loadavg_end"]}; '
           f'recording {r["recording_mb"]:.0f} MB')
@@ -381,6 +371,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                         help='real_time_factor of the scaled cases')
     parser.add_argument('--steering', choices=('virtual_rider', 'topic'),
                         default='virtual_rider')
+    parser.add_argument('--backend', choices=('numba', 'python'),
+                        help="the node's model backend (default: the node's, "
+                             'config/sim_node.yaml)')
     parser.add_argument('--keep', action='store_true', help='keep the work directory')
     parser.add_argument('--json', type=Path, default=OUT_JSON)
     args = parser.parse_args(argv)
@@ -396,12 +389,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     report: dict[str, Any] = {
         'benchmark': 'node_realtime', 'quick': args.quick, 'targets': TARGETS,
         'setup': {'scenario': 'coupled straight, 12dof, newmark dt 1 ms, class A, 10 m/s',
-                  'publish_rate_hz': 100.0, 'record': True, 'record_full_rate': True,
+                  'publish_rate_hz': PUBLISH_RATE, 'record': True, 'record_full_rate': True,
                   'split_seconds': 10.0, 'steering_source': args.steering,
+                  'backend_requested': args.backend or 'node default',
                   'warmup_windows': preset['warmup'], **env},
-        'machine': {'cpus': os.cpu_count(), 'python': platform.python_version(),
-                    'loadavg_start': loadavg()},
-        'note': 'shared 2-core machine: timing figures are noisy; medians reported',
+        'machine': machine_info(),
+        'note': f'{MACHINE_NOTE}; medians reported',
         'cases': [],
     }
     print(f'node_realtime: cases {[c[0] for c in cases]}, loadavg {loadavg()}, '
@@ -409,7 +402,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     try:
         for name, mode, rtf, seconds in cases:
             result = run_case(name, mode, rtf, seconds, preset['warmup'], workdir, scenario,
-                              args.steering, args.keep)
+                              args.steering, args.backend, args.keep)
             report['cases'].append(result)
             print_case(result)
     finally:
@@ -418,7 +411,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         else:
             print(f'work directory kept: {workdir}')
     report['machine']['loadavg_end'] = loadavg()
-    args.json.write_text(json.dumps(report, indent=2) + '\n')
+    report['setup']['backend'] = ', '.join(sorted({str(c['backend']) for c in report['cases']}))
+    write_json(args.json, report)
     print(f'\nwritten {args.json} (noisy: shared 2-core machine)')
     return report
 

@@ -12,14 +12,19 @@ Cases (each writes a fresh file in a temporary directory on the same disk; the t
 - ``imu_serialized``: the same Imu bytes through ``Recorder.write_serialized`` (the writer alone,
   without rclpy serialization: the ceiling of the recorder);
 - ``node_mix``: the node's full-rate recording at 1 kHz, as ``sim_node`` does it: a
-  :class:`moto_sim.messages.RunRecorder` (node layout, 10 s splits) fed per model step with
-  ``write_step`` (16 full-rate channels of the 12-DOF rider: 13 Imu + 3 AccelStamped, built by
-  :class:`moto_sim.messages.MessageFactory`), every 10th step ``write_all`` of the live topics
-  and ``/clock`` (100 Hz), every 1000th step ``/diagnostics``. The model outputs come from a real
-  simulation (a few hundred steps, cycled); the model itself is NOT timed. Reported also as
-  recording cost per model step [ms], and split into message building, serialization and the
-  writer (``node_mix_prebuilt``: the same stream of messages built beforehand, written with
-  ``Recorder.write``).
+  :class:`moto_sim.messages.RunRecorder` (node layout, 10 s splits) fed per block of 10 model
+  steps (one publish period at 100 Hz) with the CDR bytes of the 16 full-rate channels of the
+  12-DOF rider (13 Imu + 3 AccelStamped, all rows of the block encoded at once by
+  ``MessageFactory.full_rate``, numpy column writes) through ``write_full``, then ``write_all``
+  of the live topics at the block's last row (``MessageFactory.live``: message objects, the
+  full-rate topics' bytes taken from the block's encoding) and ``/clock``; every 1000th step
+  ``/diagnostics``. The model outputs are blocks of a real simulation (a few dozen
+  ``Simulation.advance(10)``, cycled); the model itself is NOT timed. Reported also as
+  recording cost per model step [ms], and split into message building (the vectorized
+  encoding of the full-rate channels + the live message objects), rclpy serialization of the
+  live message objects and the writer (``node_mix_prebuilt``: the same stream, full-rate bytes
+  and live messages built beforehand, written through the same ``write_full``/``write_all``:
+  serialization of the live objects + writer).
 
 Figures: messages/s, MB/s of file written (zstd-compressed MCAP) and of payload (CDR bytes; for
 the node cases the uncompressed MCAP chunk bytes, record headers included), CPU time of
@@ -129,18 +134,20 @@ def case_imu_serialized(path: Path, n: int) -> tuple[Path, int, int]:
     return path, n, len(blobs[0]) * n
 
 
-def _node_setup() -> tuple[Any, Any, list[dict[str, float]]]:
+BLOCK = 10  # model steps per publish period (1 kHz model, 100 Hz publishing)
+SETUP_BLOCKS = 40  # blocks of the real simulation, cycled
+
+
+def _node_setup() -> tuple[Any, Any, list[Any]]:
+    """The scenario, its MessageFactory and SETUP_BLOCKS blocks of BLOCK steps of it."""
     from moto_sim.config import config_dir, load_scenario
     from moto_sim.core.simulation import Simulation
     from moto_sim.messages import MessageFactory
 
     scenario = load_scenario(config_dir() / 'scenarios' / 'paper_dlc.yaml')
     sim = Simulation(scenario)
-    outs = []
-    for _ in range(300):
-        sim.step()
-        outs.append(sim.outputs())
-    return scenario, MessageFactory(sim), outs
+    blocks = [sim.advance(BLOCK) for _ in range(SETUP_BLOCKS)]
+    return scenario, MessageFactory(sim), blocks
 
 
 def _diagnostics(ns: int) -> Any:
@@ -150,26 +157,41 @@ def _diagnostics(ns: int) -> Any:
     return diagnostic_array(ns, [diagnostic_status('moto_sim: simulation', 0, 'running', values)])
 
 
-def case_node_mix(path: Path, steps: int, setup: tuple[Any, Any, list[dict[str, float]]],
+def _block_ns(b: int) -> Any:
+    """Stamps of block ``b``'s rows: steps b * BLOCK + 1 .. (b + 1) * BLOCK at 1 ms."""
+    import numpy as np
+
+    return (b * BLOCK + np.arange(1, BLOCK + 1, dtype=np.int64)) * 1_000_000
+
+
+def _run_recorder(path: Path, setup: tuple[Any, Any, list[Any]]) -> Any:
+    from moto_sim.messages import RunRecorder
+
+    scenario, factory, _ = setup
+    return RunRecorder(path, scenario=scenario, parameters={'bench': 'recorder_throughput'},
+                       segments=factory.segments, split_seconds=10.0)
+
+
+def case_node_mix(path: Path, steps: int, setup: tuple[Any, Any, list[Any]],
                   parts: dict[str, float]) -> tuple[Path, int, int]:
-    """The node's recording stream, built and written per step (RunRecorder API)."""
+    """The node's recording stream, built and written per block (RunRecorder API)."""
     from rosgraph_msgs.msg import Clock
 
-    from moto_sim.messages import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, RunRecorder, to_time
+    from moto_sim.messages import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, to_time
 
-    scenario, factory, outs = setup
-    rec = RunRecorder(path, scenario=scenario, parameters={'bench': 'recorder_throughput'},
-                      segments=factory.segments, split_seconds=10.0)
-    n_out = len(outs)
-    for i in range(steps):
-        ns = i * 1_000_000
-        out = outs[i % n_out]
-        rec.write_step(factory, out, ns)
-        if i % 10 == 0:
-            rec.write_all(factory.live(out, ns, cones=i % 1000 == 0), ns)
-            rec.write(CLOCK_TOPIC, Clock(clock=to_time(ns)), ns)
-        if i % 1000 == 0:
-            rec.write(DIAGNOSTICS_TOPIC, _diagnostics(ns), ns)
+    _, factory, blocks = setup
+    rec = _run_recorder(path, setup)
+    for b in range(steps // BLOCK):
+        block = blocks[b % len(blocks)]
+        ns = _block_ns(b)
+        full = factory.full_rate(block.channels, ns)
+        rec.write_full(full, ns)
+        last, step = int(ns[-1]), (b + 1) * BLOCK
+        rec.write_all(factory.live(block.last(), last, cones=step % 1000 == 0,
+                                   full={rel: data[-1] for rel, data in full.items()}), last)
+        rec.write(CLOCK_TOPIC, Clock(clock=to_time(last)), last)
+        if step % 1000 == 0:
+            rec.write(DIAGNOSTICS_TOPIC, _diagnostics(last), last)
     rec.close({'reason': 'bench'})
     messages, payload = _count(path)
     parts['messages_per_step'] = messages / steps
@@ -189,69 +211,68 @@ def _count(path: Path) -> tuple[int, int]:
     return messages, payload  # payload: uncompressed chunk bytes (records + CDR)
 
 
-def case_node_prebuilt(path: Path, steps: int, setup: tuple[Any, Any, list[dict[str, float]]],
+def case_node_prebuilt(path: Path, steps: int, setup: tuple[Any, Any, list[Any]],
                        parts: dict[str, float]) -> tuple[Path, int, int]:
     """The same stream with the messages built beforehand: serialization + writer only."""
     from rosgraph_msgs.msg import Clock
 
-    from moto_sim.messages import (
-        CLOCK_TOPIC,
-        DIAGNOSTICS_TOPIC,
-        FULL_RATE_PREFIX,
-        RunRecorder,
-        to_time,
-    )
+    from moto_sim.messages import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, to_time
 
-    scenario, factory, outs = setup
+    _, factory, blocks = setup
     t0 = time.perf_counter()
-    period = min(len(outs), 100) * 10
-    full = [factory.full_rate(outs[i % len(outs)], i * 1_000_000) for i in range(period)]
-    live = [factory.live(outs[i % len(outs)], i * 1_000_000, cones=False)
-            for i in range(0, period, 10)]
+    built = []
+    for b, block in enumerate(blocks):
+        full = factory.full_rate(block.channels, _block_ns(b))
+        live = factory.live(block.last(), 0, cones=False,
+                            full={rel: data[-1] for rel, data in full.items()})
+        built.append((full, live))
     clock, diag = Clock(clock=to_time(0)), _diagnostics(0)
     parts['prebuild_s'] = time.perf_counter() - t0
-    rec = RunRecorder(path, scenario=scenario, parameters={'bench': 'recorder_throughput'},
-                      segments=factory.segments, split_seconds=10.0)
-    write = rec.recorder.write
-    full_topics = {rel: FULL_RATE_PREFIX + '/' + rel for rel in full[0]}
-    live_topics = {rel: '/' + rel for rel in live[0]}
+    rec = _run_recorder(path, setup)
     t0 = time.perf_counter()
-    for i in range(steps):
-        ns = i * 1_000_000
-        for rel, msg in full[i % period].items():
-            write(full_topics[rel], msg, ns)
-        if i % 10 == 0:
-            for rel, msg in live[(i % period) // 10].items():
-                write(live_topics[rel], msg, ns)
-            write(CLOCK_TOPIC, clock, ns)
-        if i % 1000 == 0:
-            write(DIAGNOSTICS_TOPIC, diag, ns)
+    for b in range(steps // BLOCK):
+        full, live = built[b % len(built)]
+        ns = _block_ns(b)
+        rec.write_full(full, ns)
+        last = int(ns[-1])
+        rec.write_all(live, last)
+        rec.write(CLOCK_TOPIC, clock, last)
+        if (b + 1) * BLOCK % 1000 == 0:
+            rec.write(DIAGNOSTICS_TOPIC, diag, last)
     rec.close({'reason': 'bench'})
     parts['write_s'] = time.perf_counter() - t0
     messages, payload = _count(path)
     return path, messages, payload
 
 
-def _build_cost(setup: tuple[Any, Any, list[dict[str, float]]], steps: int) -> dict[str, float]:
-    """Per model step: building the messages and serializing them (no writer) [ms]."""
+def _build_cost(setup: tuple[Any, Any, list[Any]], steps: int) -> dict[str, float]:
+    """Per model step [ms]: the vectorized encoding of the full-rate channels, building the live
+    messages (their sum: building) and rclpy serialization of the live message objects (the
+    full-rate ones are bytes already); no writer."""
     from rclpy.serialization import serialize_message
 
-    _, factory, outs = setup
-    n = min(steps, 2000)
+    _, factory, blocks = setup
+    n = max(1, min(steps, 2000) // BLOCK)
     t0 = time.perf_counter()
-    built = []
-    for i in range(n):
-        out = outs[i % len(outs)]
-        msgs = list(factory.full_rate(out, i).values())
-        if i % 10 == 0:
-            msgs += factory.live(out, i, cones=False).values()
-        built.append(msgs)
+    encoded = []
+    for b in range(n):
+        block = blocks[b % len(blocks)]
+        encoded.append(factory.full_rate(block.channels, _block_ns(b)))
     t1 = time.perf_counter()
-    for msgs in built:
-        for msg in msgs:
-            serialize_message(msg)
+    built = []
+    for b, full in enumerate(encoded):
+        block = blocks[b % len(blocks)]
+        built.append(factory.live(block.last(), int(_block_ns(b)[-1]), cones=False,
+                                  full={rel: data[-1] for rel, data in full.items()}))
     t2 = time.perf_counter()
-    return {'build_ms_per_step': (t1 - t0) / n * 1e3, 'serialize_ms_per_step': (t2 - t1) / n * 1e3}
+    for live in built:
+        for msg in live.values():
+            if msg.__class__ is not bytes:
+                serialize_message(msg)
+    t3 = time.perf_counter()
+    ms = 1e3 / (n * BLOCK)
+    return {'build_ms_per_step': (t2 - t0) * ms, 'full_rate_encode_ms_per_step': (t1 - t0) * ms,
+            'live_build_ms_per_step': (t2 - t1) * ms, 'serialize_ms_per_step': (t3 - t2) * ms}
 
 
 # -- driver ---------------------------------------------------------------------------------------
@@ -275,6 +296,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     preset = QUICK if args.quick else FULL
     n = args.messages or preset['messages']
     steps = args.node_steps or preset['node_steps']
+    steps = max(BLOCK, steps - steps % BLOCK)  # whole blocks
     repeats = args.repeats or preset['repeats']
     sys.path.insert(0, str(ROOT))
     report: dict[str, Any] = {
@@ -327,7 +349,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
               f'{r["payload_mb_per_s"]:6.2f} MB/s payload, {r["us_per_msg"]:.1f} us/msg'
               f'{extra}  (>= 50k: {met})')
     split = report['cases']['node_mix']['cost_split']
-    print(f'  node mix per model step: building {split["build_ms_per_step"]:.3f} ms + '
+    print(f'  node mix per model step: building {split["build_ms_per_step"]:.3f} ms (full-rate '
+          f'encoding {split["full_rate_encode_ms_per_step"]:.3f} + live messages '
+          f'{split["live_build_ms_per_step"]:.3f}) + '
           f'serializing {split["serialize_ms_per_step"]:.3f} ms (of '
           f'{report["cases"]["node_mix"]["ms_per_step"]:.3f} ms total); '
           f'{report["cases"]["node_mix"]["messages_per_step"]:.2f} messages per step')

@@ -66,6 +66,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from moto_sim.config import config_dir
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import cpu_seconds
+
 _SCRIPT = Path(sys.executable).parent / 'sim_node'
 SIM_NODE = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, '-m', 'moto_sim.node']
 STATUS = 'moto_sim: simulation'
@@ -87,12 +91,6 @@ def rss_kib(pid: int) -> int:
         if line.startswith('VmRSS:'):
             return int(line.split()[1])
     raise RuntimeError(f'/proc/{pid}/status has no VmRSS line')
-
-
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of process ``pid`` [s] (/proc/<pid>/stat utime, stime)."""
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
 def slope(t: list[float], y: list[float]) -> float:
@@ -201,6 +199,7 @@ def markdown(report: dict[str, Any]) -> str:
         f"{s['wall_seconds']:g} s of wall time in time_mode {s['time_mode']}"
         + (f" (real_time_factor {s['real_time_factor']:g})" if s['time_mode'] == 'scaled'
            else '')
+        + f", backend {report['backend']}"
         + f", scenario {s['scenario_name']}, recording {'on' if s['record'] else 'off'}; "
         f"samples every {s['sample_period']:g} s, slopes fitted after {s['warmup']:g} s.", '',
         '| quantity | value | bound |', '|---|---|---|',
@@ -311,6 +310,7 @@ def run_soak(args: argparse.Namespace) -> dict[str, Any]:
                      'scenario_name': 'soak_straight', 'node_command': cmd},
         'analysis': analysis,
         'rtf_judged': rtf_judged,
+        'backend': probe.values.get('backend', 'n/a'),  # as the node reports it
         'sim_time_end': max((s['sim_time'] for s in samples
                              if math.isfinite(s['sim_time'])), default=math.nan),
         'node_exit_code': exit_code,

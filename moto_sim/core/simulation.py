@@ -382,8 +382,9 @@ def make_simulation(scenario: Scenario, *, steering: str = 'virtual_rider',
 
 def run(scenario: Scenario, progress: Callable[[float], None] | None = None,
         sim: Simulation | None = None) -> RunResult:
-    """Run a scenario headless until it finishes; every model step is kept.
-    ``integrator.backend: numba`` runs the compiled path (same channels and end reasons)."""
+    """Run a scenario headless until it finishes; every model step is kept (``progress``: called
+    with the sim time every sim second). ``integrator.backend: numba`` runs the compiled path
+    (same channels and end reasons)."""
     import time
 
     if sim is None and scenario['integrator']['backend'] == 'numba':
@@ -391,26 +392,12 @@ def run(scenario: Scenario, progress: Callable[[float], None] | None = None,
 
         return FastSimulation(scenario).run(progress)
     sim = sim or Simulation(scenario)
-    n_max = math.ceil(scenario['maneuver']['duration'] / sim.dt) + 1
-    rows: dict[str, list[float]] = {k: [] for k in sim.outputs()}
     t0 = time.perf_counter()
-    end = None
-    next_report = 0.0
-    for i in range(n_max):
-        for k, val in sim.outputs().items():
-            rows[k].append(val)
-        end = sim.finished()
-        if end:
-            break
-        try:
-            sim.step()
-        except IntegrationError as exc:
-            end = f'numerical divergence: {exc}'
-            break
-        if progress is not None and i * sim.dt >= next_report:
+    blocks = [sim.snapshot()]
+    while not blocks[-1].end:
+        blocks.append(sim.advance(max(1, round(1.0 / sim.dt))))
+        if progress is not None:
             progress(sim.t)
-            next_report += 1.0
     wall = time.perf_counter() - t0
-    channels = {k: np.asarray(vals) for k, vals in rows.items()}
-    return RunResult(scenario, channels, end or 'duration', sim.solver_stats(), wall,
-                     sim.course)
+    channels = {k: np.concatenate([b.channels[k] for b in blocks]) for k in blocks[0].channels}
+    return RunResult(scenario, channels, blocks[-1].end, sim.solver_stats(), wall, sim.course)
