@@ -45,6 +45,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
 
@@ -157,10 +159,8 @@ def _diagnostics(ns: int) -> Any:
     return diagnostic_array(ns, [diagnostic_status('moto_sim: simulation', 0, 'running', values)])
 
 
-def _block_ns(b: int) -> Any:
+def _block_ns(b: int) -> np.ndarray:
     """Stamps of block ``b``'s rows: steps b * BLOCK + 1 .. (b + 1) * BLOCK at 1 ms."""
-    import numpy as np
-
     return (b * BLOCK + np.arange(1, BLOCK + 1, dtype=np.int64)) * 1_000_000
 
 
