@@ -187,6 +187,14 @@ def analyse(samples: list[dict[str, Any]], warmup: float) -> dict[str, Any]:
         'rtf_std': float(np.std(rtf)) if rtf else math.nan,
         'rtf_drift_per_hour': slope(rtf_t, rtf) * 3600.0,
         'cpu_per_sim_second_mean': cost_mean,
+        'schedule_resets': max((s['schedule_resets'] for s in samples
+                                if math.isfinite(s['schedule_resets'])), default=math.nan),
+        'deficit_dropped_s': max((s['deficit_dropped_s'] for s in samples
+                                  if math.isfinite(s['deficit_dropped_s'])), default=math.nan),
+        'lateness_p99_ms_max': max((s['lateness_p99_ms'] for s in body
+                                    if math.isfinite(s['lateness_p99_ms'])), default=math.nan),
+        'lateness_max_ms': max((s['lateness_max_ms'] for s in body
+                                if math.isfinite(s['lateness_max_ms'])), default=math.nan),
         'cpu_per_sim_second_drift_percent_per_hour': slope(cost_t, cost) * 3600.0 * 100.0
         / cost_mean if cost_mean > 0 else math.nan,
     }
@@ -219,6 +227,10 @@ def markdown(report: dict[str, Any]) -> str:
         + (f"<= {s['max_rtf_drift']:g} per hour |" if report['rtf_judged'] else 'not judged |'),
         f"| CPU per sim second (mean, drift) | {a['cpu_per_sim_second_mean']:.3f} s, "
         f"{a['cpu_per_sim_second_drift_percent_per_hour']:+.1f} % per hour | |",
+        f"| schedule resets (sim time dropped) | {a['schedule_resets']:g} "
+        f"({a['deficit_dropped_s']:.3f} s) | |",
+        f"| publish lateness: worst p99 of a diagnostics period, max | "
+        f"{a['lateness_p99_ms_max']:.2f} ms, {a['lateness_max_ms']:.2f} ms | |",
         f"| sim time reached | {report['sim_time_end']:.1f} s | |",
         f"| node exit code on SIGTERM | {report['node_exit_code']} | 0 |",
     ]
@@ -268,6 +280,10 @@ def run_soak(args: argparse.Namespace) -> dict[str, Any]:
                                     'rtf_achieved': probe.number('real_time_factor_achieved'),
                                     'rtf_overall': probe.number('real_time_factor_overall'),
                                     'heap_kib': probe.number('memory_heap_in_use_kib'),
+                                    'schedule_resets': probe.number('schedule_resets'),
+                                    'deficit_dropped_s': probe.number('deficit_dropped_s'),
+                                    'lateness_p99_ms': probe.number('step_lateness_p99_ms'),
+                                    'lateness_max_ms': probe.number('step_lateness_max_ms'),
                                     'diag_wall_s': probe.received_at - t0,
                                     'diag_cpu_s': probe.cpu_at,
                                     'level': probe.level, 'message': probe.message})

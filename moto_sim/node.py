@@ -20,6 +20,7 @@ import collections
 import ctypes
 import datetime
 import difflib
+import gc
 import json
 import math
 import re
@@ -591,6 +592,10 @@ class SimNode(Node):
             self.get_logger().info(f'compiled model ready in {warm_up():.1f} s')
         block = self.sim.snapshot()
         self._account(block)
+        # Everything built so far (modules, compiled kernels, the model) lives for the whole
+        # run: out of the collector's sight, a full collection no longer walks it (tens of ms).
+        gc.collect()
+        gc.freeze()
         if not self.lockstep:
             self._publish_ticker.due(0.0)
             self._publish(self._out, 0)
