@@ -9,9 +9,11 @@ bench/results.md, and docs/img/work_precision.png.
 2. work_precision.py: error versus cost of Newmark, quadratic Newmark and solve_ivp (target 2);
 3. the other benchmark scripts in bench/ listed in SCRIPTS, each in its own process, in their
    short form unless ``--full`` (the ROS node's real-time benchmark and the recorder's
-   throughput benchmark first; a note when one is missing); their JSON results
-   (bench/<script>.json) are copied into results.json. A script not in SCRIPTS is listed, not
-   run: its run time is unknown (add it to SCRIPTS with its short form).
+   throughput benchmark first; a note when one is missing); their JSON results are copied into
+   results.json. Only the full forms write the scripts' own bench/<script>.json (the short forms
+   write to a temporary directory, so a full run's figures are never replaced by a short one's).
+   A script not in SCRIPTS is listed, not run: its run time is unknown (add it to SCRIPTS with
+   its short form).
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -47,6 +50,7 @@ SCRIPTS = {
     'soak.py': ('node soak', None, ['--seconds', '45', '--time-mode', 'fast']),
 }
 REQUIRED = ('node_realtime.py', 'recorder_throughput.py')
+JSON_OPTION = ('node_realtime.py', 'recorder_throughput.py', 'analyze_speed.py')  # take --json
 OTHER_TIMEOUT_S = 3600
 
 
@@ -65,8 +69,9 @@ def machine() -> dict:
             'OPENBLAS_CORETYPE': os.environ.get('OPENBLAS_CORETYPE')}
 
 
-def other_scripts(progress, full: bool) -> dict:
-    """Run the other bench/*.py of SCRIPTS (short forms unless ``full``)."""
+def other_scripts(progress, full: bool, scratch: Path) -> dict:
+    """Run the other bench/*.py of SCRIPTS (short forms unless ``full``; their JSON then goes to
+    ``scratch`` when the script takes ``--json``)."""
     present = sorted(p.name for p in HERE.glob('*.py') if p.name not in OWN)
     out: dict = {'missing': {}, 'not run': [n for n in present if n not in SCRIPTS]}
     for name in REQUIRED:
@@ -80,6 +85,10 @@ def other_scripts(progress, full: bool) -> dict:
         args = long if full else short
         if name not in present:
             continue
+        result = HERE / name.replace('.py', '.json')
+        if not full and name in JSON_OPTION:
+            result = scratch / result.name
+            args = [*args, '--json', str(result)]
         if args is None:
             out[name] = {'skipped': 'runs only with --full'}
             progress(f'  {name}: only with --full, skipped')
@@ -96,7 +105,6 @@ def other_scripts(progress, full: bool) -> dict:
         lines = [ln for ln in text.strip().splitlines() if ln.strip()]
         entry = {'args': args, 'exit': code, 'wall_s': round(time.perf_counter() - t0, 2),
                  'tail': lines[-5:]}
-        result = HERE / name.replace('.py', '.json')
         if code == 0 and result.exists() and result.stat().st_mtime >= started - 1.0:
             entry['result'] = json.loads(result.read_text())
         out[name] = entry
@@ -176,7 +184,8 @@ def main() -> int:
     work_precision.figure(res['work_precision'], HERE.parent / 'docs' / 'img' /
                           'work_precision.png')
     print('[3/3] other benchmark scripts', flush=True)
-    res['other'] = other_scripts(lambda s: print(s, flush=True), full)
+    with tempfile.TemporaryDirectory(prefix='moto_sim_bench_') as scratch:
+        res['other'] = other_scripts(lambda s: print(s, flush=True), full, Path(scratch))
     res['total_wall_s'] = time.perf_counter() - t0
     write_json(HERE / 'results.json', res, default=float)
     (HERE / 'results.md').write_text(markdown(res))
