@@ -23,9 +23,10 @@ second of wall time):
   so given up, in steps of dt, is what "skipped steps" counts here;
 - lateness p50/p95/p99/max [ms]: the node steps one block per publish period (10 steps) and
   holds its last state until its scheduled wall time; the lateness is how long after that time
-  each state is published (``step_lateness_*``: about 100 per 1 s window). The node computes
-  percentiles per window; the target uses the WORST window's p99 (conservative; the windows
-  cannot be merged exactly), and the median of the window p99s is reported too; overrun
+  each state is published (``step_lateness_*``: about 100 per 1 s window). The target uses the
+  p99 over the whole run (``run_lateness_p99_ms``: the node's histogram of every published
+  state since the start, 0.1 ms bins, rounded up); the worst and the median window p99 are
+  reported too (one stall of the machine makes a window's p99); overrun
   fraction = overruns (a block's last state computed after its scheduled time) / published
   states (the publish instants in the measured sim time);
 - CPU [% of one core] = utime + stime increase / wall time, and the median of 1 s samples;
@@ -305,6 +306,8 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
         'lateness_p99_ms_median': round(_median(p99), 3),
         'lateness_p99_ms_worst': round(max(p99), 3),
         'lateness_max_ms_worst': round(max(w['step_lateness_max_ms'] for w in later), 3),
+        'lateness_p99_ms_run': round(last['run_lateness_p99_ms'], 3),
+        'lateness_max_ms_run': round(last['run_lateness_max_ms'], 3),
         'cpu_percent_one_core': round(cpu, 1),
         'cpu_percent_1s_median': round(_median(cpu_1s), 1),
         'cpu_ms_per_step': round((in_window[-1][1] - in_window[0][1]) * 1e3 / max(d_steps, 1), 3),
@@ -331,9 +334,11 @@ def evaluate(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
         'no_skipped_steps': (r['skipped_steps'] == 0,
                              f'{r["skipped_steps"]} steps dropped in {r["schedule_resets"]} '
                              f'schedule resets'),
-        'p99_lateness_under_2ms': (r['lateness_p99_ms_worst'] < TARGETS['p99_lateness_ms'],
-                                   f'worst window p99 {r["lateness_p99_ms_worst"]:.2f} ms '
-                                   f'(median {r["lateness_p99_ms_median"]:.2f} ms)'),
+        'p99_lateness_under_2ms': (r['lateness_p99_ms_run'] < TARGETS['p99_lateness_ms'],
+                                   f'p99 over the run {r["lateness_p99_ms_run"]:.2f} ms (max '
+                                   f'{r["lateness_max_ms_run"]:.1f} ms); window p99 worst '
+                                   f'{r["lateness_p99_ms_worst"]:.2f} ms, median '
+                                   f'{r["lateness_p99_ms_median"]:.2f} ms'),
         'cpu_under_50pct': (r['cpu_percent_one_core'] < TARGETS['cpu_percent'],
                             f'{r["cpu_percent_one_core"]:.1f} % of one core'),
         'memory_flat': (abs(growth) < TARGETS['memory_growth_mb_per_10min'],

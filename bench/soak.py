@@ -195,6 +195,7 @@ def analyse(samples: list[dict[str, Any]], warmup: float) -> dict[str, Any]:
                                     if math.isfinite(s['lateness_p99_ms'])), default=math.nan),
         'lateness_max_ms': max((s['lateness_max_ms'] for s in body
                                 if math.isfinite(s['lateness_max_ms'])), default=math.nan),
+        'run_lateness_p99_ms': samples[-1]['run_lateness_p99_ms'] if samples else math.nan,
         'cpu_per_sim_second_drift_percent_per_hour': slope(cost_t, cost) * 3600.0 * 100.0
         / cost_mean if cost_mean > 0 else math.nan,
     }
@@ -229,8 +230,9 @@ def markdown(report: dict[str, Any]) -> str:
         f"{a['cpu_per_sim_second_drift_percent_per_hour']:+.1f} % per hour | |",
         f"| schedule resets (sim time dropped) | {a['schedule_resets']:g} "
         f"({a['deficit_dropped_s']:.3f} s) | |",
-        f"| publish lateness: worst p99 of a diagnostics period, max | "
-        f"{a['lateness_p99_ms_max']:.2f} ms, {a['lateness_max_ms']:.2f} ms | |",
+        f"| publish lateness: p99 over the run; worst p99 of a sampled period, max | "
+        f"{a['run_lateness_p99_ms']:.2f} ms; {a['lateness_p99_ms_max']:.2f} ms, "
+        f"{a['lateness_max_ms']:.2f} ms | |",
         f"| sim time reached | {report['sim_time_end']:.1f} s | |",
         f"| node exit code on SIGTERM | {report['node_exit_code']} | 0 |",
     ]
@@ -284,6 +286,7 @@ def run_soak(args: argparse.Namespace) -> dict[str, Any]:
                                     'deficit_dropped_s': probe.number('deficit_dropped_s'),
                                     'lateness_p99_ms': probe.number('step_lateness_p99_ms'),
                                     'lateness_max_ms': probe.number('step_lateness_max_ms'),
+                                    'run_lateness_p99_ms': probe.number('run_lateness_p99_ms'),
                                     'diag_wall_s': probe.received_at - t0,
                                     'diag_cpu_s': probe.cpu_at,
                                     'level': probe.level, 'message': probe.message})

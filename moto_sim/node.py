@@ -16,11 +16,13 @@ import os
 
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
+import bisect
 import collections
 import ctypes
 import datetime
 import difflib
 import gc
+import itertools
 import json
 import math
 import re
@@ -258,8 +260,12 @@ class Pacer:
     stepping is later than ``max_lag`` wall seconds, the schedule is re-anchored at the present
     (``resets`` counts it, ``dropped`` sums the sim time given up) instead of catching up. A
     state of sim time t is an overrun when it is computed after ``wall(t)``; its lateness is
-    how long after ``wall(t)`` it is published (negative when early).
+    how long after ``wall(t)`` it is published (negative when early). ``lateness`` holds the
+    values since the last report; :meth:`run_lateness` gives percentiles over the whole run from
+    a histogram of ``LATENESS_BIN`` bins (memory bounded by the range of the values).
     """
+
+    LATENESS_BIN = 1e-4  # s
 
     def __init__(self, rtf: float, max_lag: float, now: float, t: float) -> None:
         self.rtf, self.max_lag = float(rtf), float(max_lag)
@@ -267,6 +273,7 @@ class Pacer:
         self.dropped = 0.0
         self.overruns = 0
         self.lateness: list[float] = []
+        self._histogram: collections.Counter[int] = collections.Counter()
         self._anchor(now, t)
 
     def _anchor(self, now: float, t: float) -> None:
@@ -296,7 +303,19 @@ class Pacer:
 
     def done(self, now: float, t: float) -> None:
         """The state of sim time ``t`` was published at wall time ``now``: its lateness."""
-        self.lateness.append(now - self.wall(t))
+        late = now - self.wall(t)
+        self.lateness.append(late)
+        self._histogram[math.ceil(late / self.LATENESS_BIN)] += 1
+
+    def run_lateness(self, q: float) -> float:
+        """The q-th percentile (0-100) of the lateness over the whole run [s], rounded up to a
+        histogram bin (nan before the first publication)."""
+        if not self._histogram:
+            return math.nan
+        keys = sorted(self._histogram)
+        ranks = list(itertools.accumulate(self._histogram[k] for k in keys))
+        rank = max(1, math.ceil(q / 100.0 * ranks[-1]))
+        return keys[bisect.bisect_left(ranks, rank)] * self.LATENESS_BIN
 
     def set_rate(self, rtf: float, now: float, t: float) -> None:
         """Change the real-time factor from now on."""
@@ -775,6 +794,10 @@ class SimNode(Node):
                 timing[f'step_lateness_p{q}_ms'] = float(np.percentile(late, q)) if late.size \
                     else 'n/a'
             timing['step_lateness_max_ms'] = float(late.max()) if late.size else 'n/a'
+            for q in (99, 100):
+                value = pacer.run_lateness(q) * 1e3
+                timing[f'run_lateness_{"max" if q == 100 else f"p{q}"}_ms'] = (
+                    value if math.isfinite(value) else 'n/a')
             if not self.ended and requested and achieved < 0.9 * requested:
                 level = max(level, Level.WARN)
                 message = (f'running slower than requested: real-time factor {achieved:.2f} of '

@@ -169,7 +169,10 @@ class _Worker:
     them; a caller interrupted while waiting leaves the job to complete consistently.
     """
 
-    _POSTED_MAX = 16  # x batch_size messages: what a hard kill can lose beyond the open split
+    # x batch_size messages, about 1.8 s of the node's full-rate recording at 1 kHz: room for
+    # a split's finishing (50-80 ms alone, twice that while the caller competes for the GIL);
+    # also what a hard kill can lose beyond the open split
+    _POSTED_MAX = 256
 
     def __init__(self) -> None:
         self._jobs: SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...],

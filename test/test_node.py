@@ -52,6 +52,15 @@ def test_pacer_schedules_steps_on_the_wall_clock():
     p.done(100.0023, 0.002)  # published 0.3 ms late
     assert p.lateness == pytest.approx([-0.0004, 0.0003])
     assert p.overruns == 1
+    assert math.isnan(Pacer(1.0, 0.1, 0.0, 0.0).run_lateness(99))
+    p.lateness.clear()  # a diagnostics report: the run's histogram stays
+    for k in range(1, 98):  # 97 more states 0.01 .. 0.97 ms late, then two 50 ms stalls
+        p.done(100.002 + k * 1e-5, 0.002)
+    p.done(100.052, 0.002)
+    p.done(100.052, 0.002)
+    assert len(p.lateness) == 99 and p.run_lateness(50) == pytest.approx(0.00047, abs=1e-4)
+    assert p.run_lateness(98) == pytest.approx(0.00097, abs=1e-4)  # 99 of 101 states below
+    assert 0.05 <= p.run_lateness(100) <= 0.05 + Pacer.LATENESS_BIN * 1.001  # rounded up
     assert p.wall(0.5) == pytest.approx(100.5)
 
 
