@@ -1,9 +1,11 @@
 """Simulation outputs as standard ROS 2 messages, and the recording of a run (node and headless).
 
-One place turns :meth:`moto_sim.core.simulation.Simulation.outputs` into rclpy message objects
-(:class:`MessageFactory`), used by the ROS node, the headless recorder and the tests; nothing here
-initialises rclpy. :class:`RunRecorder` registers every channel of a run on a
-:class:`moto_sim.recording.Recorder`; :func:`record_headless` records a run without a ROS graph.
+One place turns the simulation's output channels into messages (:class:`MessageFactory`): rclpy
+message objects for the per-publication topics, CDR bytes encoded block by block with numpy for
+the topics written at every model step (:mod:`moto_sim.cdr`; rclpy publishes bytes as they are).
+The ROS node, the headless recorder and the tests use it; nothing here initialises rclpy.
+:class:`RunRecorder` registers every channel of a run on a :class:`moto_sim.recording.Recorder`;
+:func:`record_headless` records a run without a ROS graph.
 Frames, signs and covariance conventions: docs/ros_interface.md.
 
 Orientation: ``q = qz(yaw) * qx(roll) * qy(pitch)``, the model's kinematics (yaw, then the lean
@@ -227,7 +229,8 @@ class _Kinematics:
 
 
 class MessageFactory:
-    """Build the output messages of a :class:`Simulation` from its ``outputs()`` dicts."""
+    """Build the output messages of a simulation from its output channels (one instant's
+    ``outputs()`` dict, or a :class:`~moto_sim.core.simulation.Block`'s arrays)."""
 
     def __init__(self, sim: Simulation) -> None:
         self.segments: list[str] = sim.segment_names()

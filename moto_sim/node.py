@@ -810,7 +810,7 @@ class SimNode(Node):
                 message = f'{message}; recording stopped: {self.record_error}'
         cmd: dict[str, Any] = {'steering_source': self.params['steering_source'],
                                **{f'commands_{k}': v for k, v in self.commands.items()},
-                               'steer_applied_rad': self._out['steer'],
+                               'steer_applied_rad': self._out.get('steer', math.nan),
                                'steer_saturated_steps': self._saturated,
                                'speed_reference': self.sim.commands.speed or self.sim.speed_ref}
         cmd_level, cmd_message = Level.OK, 'ok'
@@ -845,7 +845,7 @@ class SimNode(Node):
         self.ended = reason
         self._level = max(self._level, level)
         ns = stamp_ns(self.sim.t)
-        if ns != self._published_ns:
+        if ns != self._published_ns and self._out:  # (no state yet: start() failed)
             self._publish(self._out, ns)
         now = time.monotonic()
         summary = self.stats.summary(now - self._wall0)

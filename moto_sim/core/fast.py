@@ -1159,7 +1159,7 @@ class FastSimulation:
         self.jacobian_refreshes = 0  # finite-difference Jacobians formed by the last run()
         self.trajectory: tuple[np.ndarray, ...] | None = None
         self._live: tuple[tuple, _Work, np.ndarray] | None = None  # snapshot() / advance()
-        self._rows = (np.zeros(0),)
+        self._rows: tuple[np.ndarray, ...] = ()  # T, Q, V, A, U buffers of the blocks
 
     # -- packing -----------------------------------------------------------------------------------
     def _pack(self) -> tuple:
@@ -1355,7 +1355,7 @@ class FastSimulation:
         return self._live
 
     def _buffers(self, rows: int) -> tuple[np.ndarray, ...]:
-        if self._rows[0].shape[0] < rows:
+        if not self._rows or self._rows[0].shape[0] < rows:
             self._rows = (np.zeros(rows), *(np.zeros((rows, self.n)) for _ in range(3)),
                           np.zeros((rows, 4)))
         return self._rows
