@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -73,3 +75,37 @@ def disk_size(path: Path) -> int:
 def write_json(path: Path, data: Any, default: Callable[[Any], Any] | None = None) -> None:
     """Write ``data`` as indented JSON with a final newline (``default`` as in json.dumps)."""
     path.write_text(json.dumps(data, indent=2, default=default) + '\n')
+
+
+_STALL_PROBE = """\
+import sys, time
+threshold, last = float(sys.argv[2]), time.monotonic()
+with open(sys.argv[1], 'w') as out:
+    while True:
+        time.sleep(0.001)
+        now = time.monotonic()
+        if now - last > threshold:
+            out.write(f'{now:.4f} {now - last:.4f}\\n')
+            out.flush()
+        last = now
+"""
+
+
+class StallProbe:
+    """A separate process sleeping 1 ms at a time and logging every longer gap of its own: the
+    stalls of the machine (scheduler, virtual machine), independent of the process measured."""
+
+    def __init__(self, path: Path, threshold: float = 0.02) -> None:
+        self.path = path
+        self._proc = subprocess.Popen([sys.executable, '-c', _STALL_PROBE, str(path),
+                                       str(threshold)])
+
+    def stop(self) -> list[tuple[float, float]]:
+        """End the probe; its gaps as (monotonic end time, length) [s]."""
+        self._proc.kill()
+        self._proc.wait()
+        if not self.path.exists():
+            return []
+        return [tuple(map(float, line.split())) for line in self.path.read_text().splitlines()
+                if line.strip()]
+

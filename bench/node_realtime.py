@@ -29,6 +29,10 @@ second of wall time):
   reported too (one stall of the machine makes a window's p99); overrun
   fraction = overruns (a block's last state computed after its scheduled time) / published
   states (the publish instants in the measured sim time);
+- machine stalls: a separate process (``common.StallProbe``) sleeps 1 ms at a time and logs
+  its own longer gaps; those over ``max_lag`` over the measured span tell whether a schedule
+  reset came from the machine (the 2-core VM here pauses every process for 40-130 ms every
+  120 s) or from the node;
 - CPU [% of one core] = utime + stime increase / wall time, and the median of 1 s samples;
 - memory: RSS at the start and the end and the least-squares slope [MB/min]; "flat" here means
   under 2 MB of growth per 10 minutes (a choice of this benchmark).
@@ -55,11 +59,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'bench'))
 
 from common import (  # noqa: E402
     MACHINE_NOTE,
+    StallProbe,
     cpu_seconds,
     disk_size,
     loadavg,
@@ -78,6 +85,9 @@ PAGE_MB = 1.0 / (1024 * 1024)
 SCENARIO = straight_scenario(36000.0, 'bench/node_realtime.py: the coupled model ridden '
                              'straight for as long as the benchmark runs')
 PUBLISH_RATE = 100.0  # Hz
+# the node's schedule reset threshold (not set by this benchmark: its default)
+MAX_LAG = yaml.safe_load((ROOT / 'config' / 'sim_node.yaml').read_text())[
+    '/**']['ros__parameters']['max_lag']
 
 TARGETS = {'rtf_tolerance': 0.002, 'p99_lateness_ms': 2.0, 'cpu_percent': 50.0,
            'memory_growth_mb_per_10min': 2.0}
@@ -192,6 +202,7 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
                              QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    probe = StallProbe(workdir / f'{name}_stalls.txt')
     popen = subprocess.Popen([str(SIM_NODE), '--ros-args', *args], cwd=workdir, env=env,
                              stdout=log, stderr=subprocess.STDOUT)
     pid = node_pid(popen)
@@ -247,6 +258,7 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
         node.destroy_node()
         context.try_shutdown()
         log.close()
+        stalls = probe.stop()
     size_mb = disk_size(record_dir) * PAGE_MB if record_dir.exists() else 0.0
     if not keep:
         shutil.rmtree(record_dir, ignore_errors=True)
@@ -319,6 +331,11 @@ def run_case(name: str, mode: str, rtf: float, seconds: float, warmup: int, work
         'bench_process_cpu_percent': round(bench_cpu, 1),
         'loadavg_end': loadavg(),
     })
+    # the machine's own stalls over the measured span (an independent sleeping process)
+    gaps = [g for end, g in stalls if first['_wall'] <= end <= last['_wall']]
+    result.update({'machine_stalls_over_20ms': len(gaps),
+                   'machine_stalls_over_max_lag': sum(g > MAX_LAG for g in gaps),
+                   'machine_stall_max_ms': round(max(gaps, default=0.0) * 1e3, 1)})
     result['targets'] = evaluate(result)
     return result
 
@@ -333,7 +350,9 @@ def evaluate(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
                              f'({rel:+.2%})'),
         'no_skipped_steps': (r['skipped_steps'] == 0,
                              f'{r["skipped_steps"]} steps dropped in {r["schedule_resets"]} '
-                             f'schedule resets'),
+                             f'schedule resets; an independent sleeping process saw '
+                             f'{r["machine_stalls_over_max_lag"]} machine stalls over max_lag '
+                             f'(max {r["machine_stall_max_ms"]:.0f} ms)'),
         'p99_lateness_under_2ms': (r['lateness_p99_ms_run'] < TARGETS['p99_lateness_ms'],
                                    f'p99 over the run {r["lateness_p99_ms_run"]:.2f} ms (max '
                                    f'{r["lateness_max_ms_run"]:.1f} ms); window p99 worst '
