@@ -85,14 +85,14 @@ def other_scripts(progress, full: bool, scratch: Path) -> dict:
         args = long if full else short
         if name not in present:
             continue
-        result = HERE / name.replace('.py', '.json')
-        if not full and name in JSON_OPTION:
-            result = scratch / result.name
-            args = [*args, '--json', str(result)]
         if args is None:
             out[name] = {'skipped': 'runs only with --full'}
             progress(f'  {name}: only with --full, skipped')
             continue
+        result = HERE / name.replace('.py', '.json')
+        if not full and name in JSON_OPTION:
+            result = scratch / result.name
+            args = [*args, '--json', str(result)]
         progress(f"  {' '.join([name, *args])} ...")
         t0, started = time.perf_counter(), time.time()
         try:

@@ -345,7 +345,8 @@ class MessageFactory:
         axis (``base_link``)."""
         k = self.kinematics(ch)
         zeros = np.zeros(len(ns))
-        common = {**stamp_fields(ns), **dict(zip(_fields('orientation', 'xyzw'), k.q, strict=True)),
+        stamps = stamp_fields(ns)
+        common = {**stamps, **dict(zip(_fields('orientation', 'xyzw'), k.q, strict=True)),
                   **dict(zip(_fields('angular_velocity', 'xyz'), k.angular, strict=True))}
         sx, sy = ch['seat/specific_force/x'], ch['seat/specific_force/y']
         force = {'seat/imu': ch['seat/specific_force/z'],
@@ -357,14 +358,14 @@ class MessageFactory:
                 for rel, fz in force.items()}
         g = ch.get
         msgs['chassis/accel'] = enc['chassis/accel'].encode({
-            **stamp_fields(ns), 'accel.linear.x': g('chassis/accel/x', zeros),
+            **stamps, 'accel.linear.x': g('chassis/accel/x', zeros),
             'accel.linear.y': g('chassis/accel/y', zeros), 'accel.linear.z': ch['chassis/accel/z'],
             'accel.angular.x': g('chassis/accel/roll', zeros),
             'accel.angular.y': ch['chassis/accel/pitch'],
             'accel.angular.z': g('chassis/accel/yaw', zeros)})
         for wheel in ('front', 'rear'):
             msgs[f'wheel/{wheel}/accel'] = enc[f'wheel/{wheel}/accel'].encode(
-                {**stamp_fields(ns), 'accel.linear.z': ch[f'wheel/{wheel}/accel']})
+                {**stamps, 'accel.linear.z': ch[f'wheel/{wheel}/accel']})
         return msgs
 
     def live(self, out: Mapping[str, float], ns: int, *, cones: bool,

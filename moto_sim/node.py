@@ -190,7 +190,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('dt', 'Fixed model step [s] (scenario key integrator.dt)',
               scenario_key='integrator.dt'),
     ParamSpec('backend', 'Model implementation (scenario key integrator.backend): numba (the '
-              'compiled model, real time) or python (the reference implementation, ~0.6x real '
+              'compiled model, real time) or python (the reference implementation, ~0.7x real '
               'time with the coupled model)', scenario_key='integrator.backend'),
     ParamSpec('road_class', 'ISO 8608 road class (scenario key road.class)',
               scenario_key='road.class'),
@@ -260,9 +260,10 @@ class Pacer:
     stepping is later than ``max_lag`` wall seconds, the schedule is re-anchored at the present
     (``resets`` counts it, ``dropped`` sums the sim time given up) instead of catching up. A
     state of sim time t is an overrun when it is computed after ``wall(t)``; its lateness is
-    how long after ``wall(t)`` it is published (negative when early). ``lateness`` holds the
-    values since the last report; :meth:`run_lateness` gives percentiles over the whole run from
-    a histogram of ``LATENESS_BIN`` bins (memory bounded by the range of the values).
+    how long after ``wall(t)`` it is published (the node publishes no state before its
+    time). ``lateness`` holds the values since the last report; :meth:`run_lateness` gives
+    percentiles over the whole run from a histogram of ``LATENESS_BIN`` bins (memory bounded by
+    the range of the values).
     """
 
     LATENESS_BIN = 1e-4  # s
@@ -530,7 +531,9 @@ class SimNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc))
             self.params[change.name] = change.value
             if change.name == 'real_time_factor' and self._pacer is not None:
-                self._pacer.set_rate(change.value, time.monotonic(), self.sim.t)
+                # from the last published state on: a held one keeps its place after it
+                t = self._published_ns * 1e-9 if self._held else self.sim.t
+                self._pacer.set_rate(change.value, time.monotonic(), t)
             elif change.name == 'max_lag' and self._pacer is not None:
                 self._pacer.max_lag = change.value
         return SetParametersResult(successful=True)
@@ -689,7 +692,7 @@ class SimNode(Node):
         if self._held:
             if now < pacer.wall(self.sim.t):
                 return
-            self._release(now)
+            self._release()
         if pacer is not None and not pacer.due(now, self.sim.t, self.sim.dt):
             return
         steps = self._publish_ticker.steps_to_next(self.sim.t, self.sim.dt)
@@ -700,16 +703,17 @@ class SimNode(Node):
         if pacer is not None:
             pacer.computed(now, self.sim.t)
         if pacer is None or now >= pacer.wall(self.sim.t):
-            self._release(now)
+            self._release()
 
-    def _release(self, now: float) -> None:
-        """Publish the held state (at its publish instant; lateness accounted by the Pacer)."""
+    def _release(self) -> None:
+        """Publish the held state (at its publish instant; its lateness, once every message is
+        out, accounted by the Pacer)."""
         self._held = False
         t = self.sim.t
-        if self._pacer is not None:
-            self._pacer.done(now, t)
         if self._publish_ticker.due(t):
             self._publish(self._out, stamp_ns(t))
+        if self._pacer is not None:
+            self._pacer.done(time.monotonic(), t)
 
     def wait_time(self, now: float) -> float:
         """How long the executor may wait for callbacks before the next due work [s]."""

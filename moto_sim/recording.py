@@ -202,8 +202,14 @@ class _Worker:
             raise exc
         return value
 
-    def post(self, fn: Callable[..., Any], *args: Any) -> None:
+    def post(self, fn: Callable[..., Any], *args: Any,
+             before: Callable[[], None] | None = None) -> None:
+        """Queue a job without waiting for it; ``before`` runs once a slot is free, right
+        before the job is queued (a KeyboardInterrupt while waiting for the slot leaves both
+        undone; none can fall between them: the queueing is one C call)."""
         self._slots.acquire()
+        if before is not None:
+            before()
         self._jobs.put((fn, args, None))
 
 
@@ -390,14 +396,18 @@ class Recorder:
         self._call(self._w_add_metadata, name, record)
 
     def close(self) -> None:
-        """Finish the recording (idempotent; safe from a signal handler)."""
+        """Finish the recording (idempotent; safe from a signal handler). A write failure not
+        reported yet is raised here."""
         if self._closed:
             return
+        unreported = self._error is not None and self._accepting
         self._accepting = False
         try:
             if self._error is None:
                 self.flush()
                 self._call(self._w_close)
+            elif unreported:
+                raise self._error
         finally:
             self._closed = True
 
@@ -431,11 +441,12 @@ class Recorder:
         staged = self._staged
         staged.append((channel_id, data, stamp_ns))
         if len(staged) >= self._batch_size:
-            # not waited for: a failure (kept by _w_run) is raised by the next write or close.
-            # Posted first, then taken off: a KeyboardInterrupt while post waits for a free
-            # slot leaves the batch staged for close() to write.
-            _worker_for(os.getpid()).post(self._w_run, self._w_write, staged)
-            self._staged = []
+            # not waited for: a failure (kept by _w_run) is raised by the next write or close
+            _worker_for(os.getpid()).post(self._w_run, self._w_write, staged,
+                                          before=self._unstage)
+
+    def _unstage(self) -> None:
+        self._staged = []
 
     def _check_accepting(self) -> None:
         if self._error is not None:
@@ -506,6 +517,8 @@ class Recorder:
         self._writer.add_metadata(name, record)
 
     def _w_write(self, batch: list[tuple[int, bytes, int]]) -> None:
+        if self._writer is None:  # closed meanwhile (a signal handler's close())
+            return
         seq, counts, end = self._seq, self._counts, self._split_end
         lo, hi = self._lo, self._hi
         add = self._writer.add_message
@@ -619,7 +632,10 @@ class Recorder:
                 self._stream.close()
             except OSError:
                 pass  # the buffered tail cannot be written either
-            abandoned.unlink(missing_ok=True)
+            try:
+                abandoned.unlink(missing_ok=True)
+            except OSError:
+                pass  # the error below is the one to report
         self._writer = self._stream = None
         written = sum(f.size for f in self._finished) + in_progress
         if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):

@@ -236,8 +236,9 @@ def test_ride_model(road):
 @pytest.mark.parametrize('assist', [True, False])
 def test_stepping_with_commands_equals_the_python_model(assist):
     """snapshot() + advance() in blocks, with a steering command that changes between blocks
-    and a speed command: the node's use of the compiled model."""
-    sc = load_scenario(DLC, ['maneuver.duration=0.8', TIGHT])
+    and a speed command, to the end of the run inside a block: the node's use of the compiled
+    model."""
+    sc = load_scenario(DLC, ['maneuver.duration=0.5', TIGHT])
     sims = [Simulation(sc, steering='command', balance_assist=assist),
             fast.FastSimulation(sc, steering='command', balance_assist=assist)]
     blocks = [[sim.snapshot()] for sim in sims]
@@ -245,17 +246,19 @@ def test_stepping_with_commands_equals_the_python_model(assist):
         for sim, out in zip(sims, blocks, strict=True):
             sim.commands.steer = 0.02 * math.sin(0.3 * k)
             sim.commands.speed = 10.0 if k < 30 else 11.0
-            out.append(sim.advance(10 if k % 7 else 3))
+            if not out[-1].end:
+                out.append(sim.advance(10 if k % 7 else 3))
     ref, res = ({key: np.concatenate([b.channels[key] for b in out]) for key in out[0].channels}
                 for out in blocks)
     assert list(res) == list(ref)
     np.testing.assert_array_equal(res['t'], ref['t'])
     assert [b.end for b in blocks[1]] == [b.end for b in blocks[0]]
+    assert blocks[0][-1].end == 'duration' and blocks[0][-1].rows < 10  # inside its block
+    assert len(ref['t']) == 501
     worst, name = agreement(res, ref, skip=SLIP)
     assert worst <= 1e-9, (name, worst)
     assert np.ptp(ref['steer']) > 0.01 and ref['u'][-1] > 10.1  # the commands did act
-    steps = sum(10 if k % 7 else 3 for k in range(60))
-    assert sims[1].solver_stats()['steps'] == sims[0].solver_stats()['steps'] == steps
+    assert sims[1].solver_stats()['steps'] == sims[0].solver_stats()['steps'] == 500
 
 
 def test_run_is_repeatable_and_reports_progress():

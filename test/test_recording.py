@@ -11,6 +11,7 @@ import io
 import signal
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -571,6 +572,26 @@ def test_disk_full_injected(tmp_path):
         rec.write('/imu', Imu(), START_NS)
     rec.close()  # no second error; nothing left to finish
     rec.close()
+
+
+def test_close_raises_a_failure_of_the_writer_thread_not_reported_yet(tmp_path):
+    """The writer thread fails on a batch handed over without waiting, and no write follows:
+    close() reports it (once)."""
+    rec = Recorder(tmp_path / 'run.mcap', metadata=None, chunk_size=256, batch_size=4,
+                   opener=_SmallDisk(2000))
+    rec.add_channel('/a', Float64)
+    rec.add_channel('/imu', Imu)
+    k = 0
+    deadline = time.monotonic() + 30.0
+    while rec._error is None:  # (peek at the writer thread's state: hand over batches until
+        rec.write('/imu', Imu(), START_NS + k * DT_NS)  # one has failed, then stop writing)
+        k += 1
+        if k % 4 == 0:
+            time.sleep(0.01)
+        assert time.monotonic() < deadline
+    with pytest.raises(RecordingError, match='disk full'):
+        rec.close()
+    rec.close()  # reported: nothing more
 
 
 def test_disk_full_while_updating_metadata_yaml(tmp_path):

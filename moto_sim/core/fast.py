@@ -1109,8 +1109,9 @@ class FastSimulation:
     state (and the quadratic method's Taylor start value) and the model's Jacobian bookkeeping,
     so the compiled loop continues exactly where the Python one would start. ``steering`` and
     ``balance_assist`` are Simulation's; :attr:`commands` (steer, speed) apply to the stepping
-    interface (:meth:`snapshot`, :meth:`advance`, the node's), which keeps its own live state;
-    ``run()`` always starts from the initial state.
+    interface (:meth:`snapshot`, :meth:`advance`, the node's; read once per call), which keeps
+    its own live state; ``run()`` always starts from the initial state (with
+    ``steering='command'`` it holds a 0 rad command).
 
     ``continuous_control=True`` evaluates the virtual rider inside every evaluation of f (a
     smooth function of the state) instead of sampling it at ``control_rate``: used by the

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,9 @@ from moto_sim.core.road import RoadProfile, RoadSpec
 from moto_sim.core.tires import load_tire_sets
 from moto_sim.core.vertical import CHASSIS_Z, FRONT_Z, PITCH, REAR_Z, VerticalModel, rider_dof
 from moto_sim.core.virtual_rider import ReferencePath, RiderGains, VirtualRider
+
+if TYPE_CHECKING:
+    from moto_sim.core.fast import FastSimulation
 
 # The paper's Table 3-5 quantities: key -> (symbol, description, unit)
 PAPER_QUANTITIES = {
@@ -369,7 +373,7 @@ class RunResult:
 
 
 def make_simulation(scenario: Scenario, *, steering: str = 'virtual_rider',
-                    balance_assist: bool = True) -> Simulation:
+                    balance_assist: bool = True) -> Simulation | FastSimulation:
     """The scenario's simulation on its ``integrator.backend``: :class:`Simulation` (python) or
     the compiled :class:`~moto_sim.core.fast.FastSimulation` (numba), which steps through the
     same interface (snapshot, advance, commands, solver_stats)."""
