@@ -418,6 +418,7 @@ class SimNode(Node):
         self.exit_code: int | None = None
         self._pacer: Pacer | None = None
         self._held = False  # a computed block waits for its publish instant
+        self._held_msgs: dict[str, Any] | None = None  # and its messages
         self._out: dict[str, float] = {}  # outputs at the current state (last row)
         self._full: dict[str, bytes] | None = None  # its full-rate messages, when encoded
         self._published_ns = -1
@@ -698,22 +699,24 @@ class SimNode(Node):
         steps = self._publish_ticker.steps_to_next(self.sim.t, self.sim.dt)
         if not self._run_block(steps):
             return
-        self._held = True
+        t = self.sim.t
+        self._held = True  # its messages built now, published at its time
+        self._held_msgs = (self._build(self._out, stamp_ns(t)) if self._publish_ticker.due(t)
+                           else None)
         now = time.monotonic()
         if pacer is not None:
-            pacer.computed(now, self.sim.t)
-        if pacer is None or now >= pacer.wall(self.sim.t):
+            pacer.computed(now, t)
+        if pacer is None or now >= pacer.wall(t):
             self._release()
 
     def _release(self) -> None:
-        """Publish the held state (at its publish instant; its lateness, once every message is
-        out, accounted by the Pacer)."""
+        """Publish the held state at its publish instant; its lateness (once every message
+        is out, before they are recorded) goes to the Pacer."""
         self._held = False
-        t = self.sim.t
-        if self._publish_ticker.due(t):
-            self._publish(self._out, stamp_ns(t))
-        if self._pacer is not None:
-            self._pacer.done(time.monotonic(), t)
+        t, pacer = self.sim.t, self._pacer
+        if self._held_msgs is not None:
+            done = None if pacer is None else (lambda: pacer.done(time.monotonic(), t))
+            self._send(self._held_msgs, stamp_ns(t), record=True, published=done)
 
     def wait_time(self, now: float) -> float:
         """How long the executor may wait for callbacks before the next due work [s]."""
@@ -734,21 +737,28 @@ class SimNode(Node):
             self._send(self._last_live, self._published_ns, record=False)
 
     # -- output ------------------------------------------------------------------------------
-    def _publish(self, out: Mapping[str, float], ns: int) -> None:
-        msgs = self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
+    def _build(self, out: Mapping[str, float], ns: int) -> dict[str, Any]:
+        return self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
                                  full=self._full)
-        self._send(msgs, ns, record=True)
-        self._last_live, self._published_ns = msgs, ns
 
-    def _send(self, msgs: Mapping[str, Any], ns: int, *, record: bool) -> None:
+    def _publish(self, out: Mapping[str, float], ns: int) -> None:
+        self._send(self._build(out, ns), ns, record=True)
+
+    def _send(self, msgs: Mapping[str, Any], ns: int, *, record: bool,
+              published: Callable[[], None] | None = None) -> None:
+        """Publish ``msgs`` and /clock (then call ``published``); with ``record``, record them
+        and remember them as the last publication."""
         for rel, msg in msgs.items():
             self._pubs[rel].publish(msg)
         clock = Clock(clock=to_time(ns))
         if self._clock_pub is not None:
             self._clock_pub.publish(clock)
+        if published is not None:
+            published()
         if record:
             self._record('write_all', msgs, ns)
             self._record('write', CLOCK_TOPIC, clock, ns)
+            self._last_live, self._published_ns = msgs, ns
 
     def _record(self, method: str, *args: Any) -> None:
         """Call a :class:`RunRecorder` method; a recording failure stops only the recording."""
