@@ -15,10 +15,12 @@ import os
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
+import contextlib
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -45,6 +47,23 @@ def compiled_kernels():
     from moto_sim.core.fast import warm_up
 
     warm_up()
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str) -> Iterator[Path]:
+    """A real small disk: a tmpfs of ``size`` (e.g. '3m') mounted at ``path``, unmounted after;
+    the test is skipped with the reason where mounting is not permitted (it needs root)."""
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    path.mkdir()
+    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(path)],
+                             capture_output=True, text=True)
+    if mounted.returncode != 0:
+        pytest.skip(f'mounting a tmpfs is not permitted here: {mounted.stderr.strip()}')
+    try:
+        yield path
+    finally:
+        subprocess.run(['umount', '-l', str(path)], check=True)
 
 
 # -- two independent readers of a recording ----------------------------------------------------

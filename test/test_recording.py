@@ -21,6 +21,7 @@ import yaml
 from builtin_interfaces.msg import Duration, Time
 from conftest import read_mcap_ros2 as _read_mcap_ros2
 from conftest import read_rosbags as _read_rosbags
+from conftest import tmpfs
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, WrenchStamped
 from mcap.reader import make_reader
@@ -638,21 +639,11 @@ def test_disk_full_while_finishing_single_file(tmp_path):
 
 
 def test_disk_full_tmpfs(tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip('mounting a tmpfs needs root')
-    disk = tmp_path / 'disk'
-    disk.mkdir()
-    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(disk)],
-                             capture_output=True, text=True)
-    if mounted.returncode != 0:
-        pytest.skip(f'mounting a tmpfs is not permitted here: {mounted.stderr.strip()}')
-    try:
+    with tmpfs(tmp_path / 'disk', '2m') as disk:
         bag = disk / 'bag'
         with Recorder(bag, metadata=PROVENANCE, split_seconds=0.2, chunk_size=16 * 1024) as rec:
             error = _fill(rec, 1_000_000)
         _assert_survivors_readable(bag, error)
-    finally:
-        subprocess.run(['umount', str(disk)], check=True)
 
 
 def test_refuses_to_overwrite(tmp_path):

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import QOS, _ns, node_args, read_mcap_ros2, read_rosbags, stamp
+from conftest import QOS, _ns, node_args, read_mcap_ros2, read_rosbags, stamp, tmpfs
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Float64
@@ -421,16 +421,8 @@ def test_sigkill_mid_run_keeps_the_finished_splits(client, procs, tmp_path):
 @pytest.fixture
 def small_disk(tmp_path):
     """A 3 MiB tmpfs (mounting needs root; skipped with the reason otherwise)."""
-    if os.geteuid() != 0:
-        pytest.skip('mounting a tmpfs needs root')
-    disk = tmp_path / 'disk'
-    disk.mkdir()
-    mounted = subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=3m', 'tmpfs', str(disk)],
-                             capture_output=True, text=True)
-    if mounted.returncode != 0:
-        pytest.skip(f'mounting a tmpfs is not permitted here: {mounted.stderr.strip()}')
-    yield disk
-    subprocess.run(['umount', '-l', str(disk)], check=True)
+    with tmpfs(tmp_path / 'disk', '3m') as disk:
+        yield disk
 
 
 def test_full_disk_stops_the_recording_not_the_simulation(client, procs, tmp_path, small_disk):
