@@ -18,6 +18,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
 import datetime
 import json
 import math
+import re
 import shutil
 import signal
 import subprocess
@@ -410,11 +411,21 @@ def test_sigkill_mid_run_keeps_the_finished_splits(client, procs, tmp_path):
     # publish period
     queued_ns = _Worker._POSTED_MAX * 128 / 16 * 1_000_000
     assert seen - recorded <= split * 1e9 + queued_ns + 10_000_000
-    unfinished = sorted(set(p.name for p in bag.glob('*.mcap')) - set(splits))
-    assert len(unfinished) <= 1  # the split in progress: on disk, unreadable, not listed
-    for name in unfinished:  # empty, or chunks without the summary
-        with pytest.raises(Exception, match=r'magic|empty'):
+    unlisted = sorted(set(p.name for p in bag.glob('*.mcap')) - set(splits))
+    assert len(unlisted) <= 1  # the split in progress: on disk, not listed
+    for name in unlisted:
+        try:  # empty, or chunks without the summary
             read_rosbags(bag / name)
+        except Exception as error:  # the readers raise their own types
+            assert re.search(r'magic|empty', str(error)), error
+            continue
+        # or the kill fell between finishing the split and listing it: complete, and it
+        # continues the listed splits
+        assert name == f'{bag.name}_{len(splits)}.mcap'
+        sequences = [s for topic, _, _, _, s in read_mcap_ros2(bag / name)
+                     if topic.endswith('/odom')]
+        listed = sum(1 for topic, _, _ in messages if topic.endswith('/odom'))
+        assert sequences[0] == listed + 1
     assert 'moto_sim_end' not in read_metadata(bag)
 
 
