@@ -318,8 +318,10 @@ def test_finished_run_keeps_the_last_state_published(client, procs, tmp_path):
     assert 'run ended (duration) at t = 0.200 s' in node.text
     assert node.stop(signal.SIGTERM) == 0
     final = [m for m in odom if stamp(m) == 200_000_000]
+    # the node's backend (config/sim_node.yaml): bit-equal on one machine; across backends the
+    # runs agree only at the Newton tolerance (the CPU's libm and BLAS round differently)
     ref = run(load_scenario(config_dir() / 'scenarios' / 'straight_class_a.yaml',
-                            ['maneuver.duration=0.2']))
+                            ['maneuver.duration=0.2', 'integrator.backend=numba']))
     assert final[0].pose.pose.position.x == ref.channels['x'][-1]
     assert final[0].pose.pose.position.z == ref.channels['chassis/z'][-1]
 
