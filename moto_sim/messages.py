@@ -46,6 +46,7 @@ from geometry_msgs.msg import (
 )
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from scipy import signal
 from sensor_msgs.msg import Imu
@@ -83,6 +84,7 @@ __all__ = [
     'orientation',
     'provenance',
     'record_headless',
+    'serialized',
     'stamp_ns',
     'stamps_ns',
     'summary_text',
@@ -195,6 +197,13 @@ def live_topics(segments: Iterable[str]) -> dict[str, type]:
     return {'odom': Odometry, 'odom_tf': TransformStamped,
             'tire/front/wrench': WrenchStamped, 'tire/rear/wrench': WrenchStamped,
             **full_rate_topics(segments), 'markers': MarkerArray}
+
+
+def serialized(msgs: Mapping[str, Any]) -> dict[str, bytes]:
+    """``msgs`` (relative name -> message object or CDR bytes) as CDR bytes: serialized once,
+    the bytes can be published (rclpy publishes bytes as they are) and recorded."""
+    return {rel: msg if msg.__class__ is bytes else serialize_message(msg)
+            for rel, msg in msgs.items()}
 
 
 # -- messages ----------------------------------------------------------------------------------

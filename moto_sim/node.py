@@ -44,12 +44,14 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.context import Context
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterException,
 )
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -58,6 +60,7 @@ from rclpy.qos_overriding_options import (
     InvalidQosOverridesError,
     QoSOverridingOptions,
 )
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
@@ -85,6 +88,7 @@ from moto_sim.messages import (
     diagnostic_array,
     diagnostic_status,
     live_topics,
+    serialized,
     stamp_ns,
     stamps_ns,
     summary_text,
@@ -418,11 +422,11 @@ class SimNode(Node):
         self.exit_code: int | None = None
         self._pacer: Pacer | None = None
         self._held = False  # a computed block waits for its publish instant
-        self._held_msgs: dict[str, Any] | None = None  # and its messages
+        self._held_msgs: dict[str, bytes] | None = None  # and its messages
         self._out: dict[str, float] = {}  # outputs at the current state (last row)
         self._full: dict[str, bytes] | None = None  # its full-rate messages, when encoded
         self._published_ns = -1
-        self._last_live: dict[str, Any] = {}
+        self._last_live: dict[str, bytes] = {}
         self._wall0 = self._win_wall = self._next_diag = time.monotonic()
         self._win_t = 0.0
         self._next_republish = math.inf
@@ -476,14 +480,19 @@ class SimNode(Node):
 
     def _create_endpoints(self) -> None:
         options = QoSOverridingOptions.with_default_policies
-        self._pubs = {rel: self.create_publisher(t, rel, _qos(), qos_overriding_options=options())
+
+        def publisher(msg_type: type, topic: str) -> Any:
+            # No QoS event handler: rclpy adds each to the executor's wait set, which it
+            # rebuilds in Python on every spin (22 of them: +0.5 ms a spin on a slow core). A
+            # subscriber with incompatible QoS is still told so on its side.
+            return self.create_publisher(
+                msg_type, topic, _qos(), qos_overriding_options=options(),
+                event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+        self._pubs = {rel: publisher(t, rel)
                       for rel, t in live_topics(self.factory.segments).items()}
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                               _qos(), qos_overriding_options=options())
-        self._clock_pub = None
-        if self.params['publish_clock']:
-            self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, _qos(),
-                                                    qos_overriding_options=options())
+        self._diag_pub = publisher(DiagnosticArray, DIAGNOSTICS_TOPIC)
+        self._clock_pub = publisher(Clock, CLOCK_TOPIC) if self.params['publish_clock'] else None
         cmd_qos = _qos()
         cmd_qos.depth = 100  # lockstep: every command counts
         self.create_subscription(Float64, 'steering_cmd', self._on_steering, cmd_qos,
@@ -737,27 +746,28 @@ class SimNode(Node):
             self._send(self._last_live, self._published_ns, record=False)
 
     # -- output ------------------------------------------------------------------------------
-    def _build(self, out: Mapping[str, float], ns: int) -> dict[str, Any]:
-        return self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
-                                 full=self._full)
+    def _build(self, out: Mapping[str, float], ns: int) -> dict[str, bytes]:
+        """The live messages at ``out``, serialized once: the same bytes are published and
+        recorded."""
+        return serialized(self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
+                                            full=self._full))
 
     def _publish(self, out: Mapping[str, float], ns: int) -> None:
         self._send(self._build(out, ns), ns, record=True)
 
-    def _send(self, msgs: Mapping[str, Any], ns: int, *, record: bool,
+    def _send(self, msgs: Mapping[str, bytes], ns: int, *, record: bool,
               published: Callable[[], None] | None = None) -> None:
-        """Publish ``msgs`` and /clock (then call ``published``); with ``record``, record them
-        and remember them as the last publication."""
-        for rel, msg in msgs.items():
-            self._pubs[rel].publish(msg)
-        clock = Clock(clock=to_time(ns))
+        """Publish ``msgs`` (CDR bytes) and /clock (then call ``published``); with
+        ``record``, record them and remember them as the last publication."""
+        for rel, data in msgs.items():
+            self._pubs[rel].publish(data)
+        clock = serialize_message(Clock(clock=to_time(ns)))
         if self._clock_pub is not None:
             self._clock_pub.publish(clock)
         if published is not None:
             published()
         if record:
-            self._record('write_all', msgs, ns)
-            self._record('write', CLOCK_TOPIC, clock, ns)
+            self._record('write_all', {**msgs, CLOCK_TOPIC: clock}, ns)
             self._last_live, self._published_ns = msgs, ns
 
     def _record(self, method: str, *args: Any) -> None:
@@ -879,7 +889,7 @@ class SimNode(Node):
         """End the run because of a signal (SIGINT/SIGTERM): recording finalized."""
         self._end(f'stopped by {signame}', Level.OK)
 
-    def run(self, executor: SingleThreadedExecutor, stop: Callable[[], str | None]) -> int:
+    def run(self, executor: Executor, stop: Callable[[], str | None]) -> int:
         """The loop: wait for callbacks, step what is due, publish diagnostics; an exit code.
 
         An unexpected exception still finishes the recording (reason ``internal error``).
@@ -890,7 +900,7 @@ class SimNode(Node):
             self._end(f'internal error: {exc!r}', Level.ERROR)
             raise
 
-    def _loop(self, executor: SingleThreadedExecutor, stop: Callable[[], str | None]) -> int:
+    def _loop(self, executor: Executor, stop: Callable[[], str | None]) -> int:
         self.start()
         while True:
             signame = stop()
@@ -1018,7 +1028,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except IntegrationError as exc:  # the scenario's initial state cannot be computed
             print(f'sim_node: the simulation cannot start: {exc}', file=sys.stderr)
             return EXIT_RUNTIME
-        executor = SingleThreadedExecutor(context=context)
+        # rclpy's C++ events executor: a spin costs ~70 us here, the Python executor's 230 us
+        # (it rebuilds the wait set of every entity in Python on each spin)
+        executor = EventsExecutor(context=context)
         executor.add_node(node)
         return node.run(executor, stop)
     finally:
