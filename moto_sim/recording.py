@@ -93,7 +93,7 @@ class RecordingError(RuntimeError):
         self.bytes_written = bytes_written
 
 
-class _Dumper(yaml.SafeDumper):
+class _Dumper(getattr(yaml, 'CSafeDumper', yaml.SafeDumper)):  # libyaml's: 5x faster
     """Safe YAML dumper without anchors/aliases (rosbag2 never writes them)."""
 
     def ignore_aliases(self, data: Any) -> bool:
