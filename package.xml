@@ -7,7 +7,8 @@
   <maintainer email="dev@moto-sim.local">moto_sim developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
+  <!-- rclpy.experimental.EventsExecutor: Jazzy rclpy 7.1.6 (requirements.txt pins it) -->
+  <exec_depend version_gte="7.1.6">rclpy</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -246,11 +246,9 @@ def case_node_prebuilt(path: Path, steps: int, setup: tuple[Any, Any, list[Any]]
 
 
 def _build_cost(setup: tuple[Any, Any, list[Any]], steps: int) -> dict[str, float]:
-    """Per model step [ms]: the vectorized encoding of the full-rate channels, building the live
-    messages (their sum: building) and rclpy serialization of the live message objects (the
-    full-rate ones are bytes already); no writer."""
-    from rclpy.serialization import serialize_message
-
+    """Per model step [ms]: the vectorized encoding of the full-rate channels and the encoding
+    of the live messages (their sum: building; all CDR bytes, nothing left to serialize); no
+    writer."""
     _, factory, blocks = setup
     n = max(1, min(steps, 2000) // BLOCK)
     t0 = time.perf_counter()
@@ -265,14 +263,9 @@ def _build_cost(setup: tuple[Any, Any, list[Any]], steps: int) -> dict[str, floa
         built.append(factory.live(block.last(), int(_block_ns(b)[-1]), cones=False,
                                   full={rel: data[-1] for rel, data in full.items()}))
     t2 = time.perf_counter()
-    for live in built:
-        for msg in live.values():
-            if msg.__class__ is not bytes:
-                serialize_message(msg)
-    t3 = time.perf_counter()
     ms = 1e3 / (n * BLOCK)
     return {'build_ms_per_step': (t2 - t0) * ms, 'full_rate_encode_ms_per_step': (t1 - t0) * ms,
-            'live_build_ms_per_step': (t2 - t1) * ms, 'serialize_ms_per_step': (t3 - t2) * ms}
+            'live_build_ms_per_step': (t2 - t1) * ms}
 
 
 # -- driver ---------------------------------------------------------------------------------------
@@ -351,8 +344,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     split = report['cases']['node_mix']['cost_split']
     print(f'  node mix per model step: building {split["build_ms_per_step"]:.3f} ms (full-rate '
           f'encoding {split["full_rate_encode_ms_per_step"]:.3f} + live messages '
-          f'{split["live_build_ms_per_step"]:.3f}) + '
-          f'serializing {split["serialize_ms_per_step"]:.3f} ms (of '
+          f'{split["live_build_ms_per_step"]:.3f}) ms (of '
           f'{report["cases"]["node_mix"]["ms_per_step"]:.3f} ms total); '
           f'{report["cases"]["node_mix"]["messages_per_step"]:.2f} messages per step')
     write_json(args.json, report)

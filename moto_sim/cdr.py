@@ -2,7 +2,10 @@
 
 :class:`BatchEncoder` writes N messages of one type whose strings and sequences are fixed by a
 template, so every field has a fixed offset: a numpy column write per varying field instead of N
-message objects and N ``serialize_message`` calls.
+message objects and N ``serialize_message`` calls. :class:`MessageEncoder` writes one such message
+at a time (``struct`` packs into a copy of the template's bytes), for messages published one by
+one. Fields inside the template's sequences of messages are addressed by index
+(``'markers[2].pose.position.x'``): the template fixes every length, so their offsets too.
 
 What ``serialize_message`` emits with rmw_fastrtps_cpp (Jazzy), checked by test/test_cdr.py:
 
@@ -22,6 +25,7 @@ there, :meth:`BatchEncoder.encode` zeros (:attr:`BatchEncoder.padding`).
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -43,6 +47,10 @@ _DTYPES = {
     'uint32': '<u4', 'int32': '<i4', 'uint64': '<u8', 'int64': '<i8', 'float': '<f4',
     'double': '<f8',
 }
+#: struct's code (little-endian, standard sizes) of each of those numpy types
+_STRUCT_CODES = {np.dtype(dtype): code for dtype, code in (
+    ('?', '?'), ('u1', 'B'), ('i1', 'b'), ('<u2', 'H'), ('<i2', 'h'), ('<u4', 'I'), ('<i4', 'i'),
+    ('<u8', 'Q'), ('<i8', 'q'), ('<f4', 'f'), ('<f8', 'd'))}
 
 
 def stamp_fields(ns: np.ndarray) -> dict[str, np.ndarray]:
@@ -137,16 +145,15 @@ class _Layout:
             elif isinstance(item, AbstractString):
                 for element in value:
                     self._string(element)
-            else:
-                for element in value:
-                    self._struct(element, path + '[].')
+            else:  # the template's elements: fixed offsets, addressed by index
+                for index, element in enumerate(value):
+                    self._struct(element, f'{path}[{index}].')
         else:
             raise ValueError(f'{path}: CDR encoding of {type_!r} is not supported')
-        if '[' not in path:  # not inside a sequence or an array of messages
-            if kind is None:
-                self.leaves[path] = leaf
-            else:
-                self.kinds[path] = kind
+        if kind is None:
+            self.leaves[path] = leaf
+        else:
+            self.kinds[path] = kind
 
     def _string(self, value: str) -> None:
         self.fixed = False
@@ -154,15 +161,8 @@ class _Layout:
         self._put(1, len(value.encode()) + 1)
 
 
-class BatchEncoder:
-    """CDR encoder of one message type whose variable parts are fixed by a template.
-
-    Strings, sequences and every field not in ``fields`` keep the template's value in every
-    message. ``fields`` are dotted paths of numeric fields (``'header.stamp.sec'``,
-    ``'orientation.w'``) or of fixed-size numeric arrays (``'orientation_covariance'``).
-    ``padding`` is True at the bytes that hold no value (alignment, rmw's extra length): zeros here,
-    uninitialised memory in ``serialize_message`` output.
-    """
+class _Template:
+    """A template message's CDR bytes (padding zeroed) and where its varying ``fields`` are."""
 
     def __init__(self, template: Any, fields: Sequence[str]) -> None:
         layout = _Layout(template)
@@ -171,12 +171,8 @@ class BatchEncoder:
             raise ValueError(f'{self.type_name}: no fields vary; serialize the template once')
         if len(set(fields)) != len(fields):
             raise ValueError(f'{self.type_name}: fields repeat a path: {list(fields)}')
-        leaves = {path: self._leaf(layout, path) for path in fields}
-        self._columns = [(path, dtype, shape) for path, (_, dtype, shape) in leaves.items()]
-        row = np.dtype({'names': list(leaves),
-                        'formats': [(dtype, shape) for _, dtype, shape in leaves.values()],
-                        'offsets': [offset for offset, _, _ in leaves.values()],
-                        'itemsize': layout.size})
+        #: path -> (offset in the message, numpy dtype, shape)
+        self.leaves = {path: self._leaf(layout, path) for path in fields}
         self.padding = np.ones(layout.size, dtype=bool)
         self.padding[:_HEADER] = False
         for offset, count in layout.written:
@@ -186,7 +182,7 @@ class BatchEncoder:
             raise RuntimeError(f'{self.type_name}: serialize_message wrote {len(blank)} bytes, '
                                f'the CDR layout predicts {layout.size}')
         blank[self.padding] = 0
-        self._blank = blank.view(row)  # the template message as a structured array
+        self.blank = blank
 
     def _leaf(self, layout: _Layout, path: str) -> tuple[int, np.dtype, tuple[int, ...]]:
         if path in layout.leaves:
@@ -198,13 +194,34 @@ class BatchEncoder:
         outer = next((p for p, kind in layout.kinds.items()
                       if kind != 'message' and path.startswith(p + '.')), None)
         if outer is not None:
-            raise ValueError(f'{path!r} is inside {outer!r}, a {layout.kinds[outer]}; {allowed}')
+            raise ValueError(f'{path!r} is inside {outer!r}, a {layout.kinds[outer]} (its '
+                             f"elements in the template are '{outer}[i]...'); {allowed}")
         raise ValueError(f'{path!r} is not a field of {self.type_name}; {allowed}')
 
     @property
     def size(self) -> int:
         """Bytes per message, the encapsulation header included."""
-        return self._blank.itemsize
+        return len(self.blank)
+
+
+class BatchEncoder(_Template):
+    """CDR encoder of one message type whose variable parts are fixed by a template.
+
+    Strings, sequences and every field not in ``fields`` keep the template's value in every
+    message. ``fields`` are dotted paths of numeric fields (``'header.stamp.sec'``,
+    ``'orientation.w'``) or of fixed-size numeric arrays (``'orientation_covariance'``).
+    ``padding`` is True at the bytes that hold no value (alignment, rmw's extra length): zeros here,
+    uninitialised memory in ``serialize_message`` output.
+    """
+
+    def __init__(self, template: Any, fields: Sequence[str]) -> None:
+        super().__init__(template, fields)
+        self._columns = [(path, dtype, shape) for path, (_, dtype, shape) in self.leaves.items()]
+        row = np.dtype({'names': list(self.leaves),
+                        'formats': [(dtype, shape) for _, dtype, shape in self.leaves.values()],
+                        'offsets': [offset for offset, _, _ in self.leaves.values()],
+                        'itemsize': self.size})
+        self._blank = self.blank.view(row)  # the template message as a structured array
 
     def encode(self, values: Mapping[str, np.ndarray]) -> list[bytes]:
         """The N messages: ``values[path]`` of shape (N,), or (N, length) for an array field."""
@@ -226,3 +243,49 @@ class BatchEncoder:
             rows[path] = column
         data, size = rows.tobytes(), self.size
         return [data[i:i + size] for i in range(0, len(data), size)]
+
+
+class MessageEncoder(_Template):
+    """CDR encoder of single messages of a template, the numeric scalar ``fields`` varying.
+
+    :meth:`encode` packs the values into a copy of the template's bytes with ``struct``, one call
+    per run of adjacent fields: no message object, about 10x faster than building the message
+    and ``serialize_message`` for messages published one at a time. ``fields`` and ``padding`` as
+    for :class:`BatchEncoder` (arrays excepted).
+    """
+
+    def __init__(self, template: Any, fields: Sequence[str]) -> None:
+        super().__init__(template, fields)
+        arrays = [path for path, (_, _, shape) in self.leaves.items() if shape]
+        if arrays:
+            raise ValueError(f'{self.type_name}: {arrays} are arrays; MessageEncoder packs scalar '
+                             f'fields (BatchEncoder takes arrays)')
+        self._fields = list(fields)
+        runs: list[tuple[int, str, list[int]]] = []  # offset, struct codes, value indexes
+        end = -1
+        for index, (offset, dtype, _) in sorted(enumerate(self.leaves.values()),
+                                                key=lambda item: item[1][0]):
+            if runs and offset == end:
+                start, codes, indexes = runs[-1]
+                runs[-1] = (start, codes + _STRUCT_CODES[dtype], [*indexes, index])
+            else:
+                runs.append((offset, _STRUCT_CODES[dtype], [index]))
+            end = offset + dtype.itemsize
+        self._runs = [(struct.Struct('<' + codes).pack_into, offset, indexes)
+                      for offset, codes, indexes in runs]
+        self._bytes = self.blank.tobytes()
+
+    def encode(self, values: Sequence[float]) -> bytes:
+        """One message; ``values`` in the order of ``fields``."""
+        if len(values) != len(self._fields):
+            raise ValueError(f'{self.type_name}: {len(values)} values for {len(self._fields)} '
+                             f'fields {self._fields}')
+        buf = bytearray(self._bytes)
+        try:
+            for pack, offset, indexes in self._runs:
+                pack(buf, offset, *[values[i] for i in indexes])
+        except struct.error as exc:
+            fields = [self._fields[i] for i in indexes]
+            raise ValueError(f'{self.type_name}: a value of {fields} does not fit its field: '
+                             f'{exc}') from None
+        return bytes(buf)

@@ -46,7 +46,6 @@ from geometry_msgs.msg import (
 )
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile
-from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from scipy import signal
 from sensor_msgs.msg import Imu
@@ -54,7 +53,7 @@ from std_msgs.msg import ColorRGBA, Float64, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from moto_sim import __version__
-from moto_sim.cdr import BatchEncoder, stamp_fields
+from moto_sim.cdr import BatchEncoder, MessageEncoder, stamp_fields
 from moto_sim.config import Scenario
 from moto_sim.core.comfort import min_sampling_rate, weighting_sos
 from moto_sim.core.simulation import NORMAL_ENDS, RunResult, Simulation, make_simulation
@@ -84,7 +83,6 @@ __all__ = [
     'orientation',
     'provenance',
     'record_headless',
-    'serialized',
     'stamp_ns',
     'stamps_ns',
     'summary_text',
@@ -199,13 +197,6 @@ def live_topics(segments: Iterable[str]) -> dict[str, type]:
             **full_rate_topics(segments), 'markers': MarkerArray}
 
 
-def serialized(msgs: Mapping[str, Any]) -> dict[str, bytes]:
-    """``msgs`` (relative name -> message object or CDR bytes) as CDR bytes: serialized once,
-    the bytes can be published (rclpy publishes bytes as they are) and recorded."""
-    return {rel: msg if msg.__class__ is bytes else serialize_message(msg)
-            for rel, msg in msgs.items()}
-
-
 # -- messages ----------------------------------------------------------------------------------
 def _fields(prefix: str, axes: str) -> list[str]:
     return [f'{prefix}.{axis}' for axis in axes]
@@ -266,6 +257,28 @@ class MessageFactory:
         for wheel in ('front', 'rear'):
             self._encoders[f'wheel/{wheel}/accel'] = BatchEncoder(
                 AccelStamped(header=Header(frame_id=FRAME_BASE)), [*_STAMP, 'accel.linear.z'])
+        # the live messages one at a time, from templates built by the message methods
+        rest = _Kinematics((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                           (0.0, 0.0, 0.0))
+        forces = {f'tire/{wheel}/f{axis}': 0.0 for wheel in ('front', 'rear') for axis in 'xyz'}
+        pose = [*_fields('position', 'xyz'), *_fields('orientation', 'xyzw')]
+        self._live = {
+            'odom': MessageEncoder(self.odom(rest, 0), [
+                *_STAMP, *(f'pose.pose.{f}' for f in pose), *_fields('twist.twist.linear', 'xyz'),
+                *_fields('twist.twist.angular', 'xyz')]),
+            'odom_tf': MessageEncoder(self.odom_tf(rest, 0), [
+                *_STAMP, *_fields('transform.translation', 'xyz'),
+                *_fields('transform.rotation', 'xyzw')]),
+            **{f'tire/{wheel}/wrench': MessageEncoder(self.wrench(forces, wheel, 0),
+                                                      [*_STAMP, *_fields('wrench.force', 'xyz')])
+               for wheel in ('front', 'rear')}}
+        n = len(self._marker_poses({'steer': 0.0}, rest))  # then the cones, if any
+        moving = [f'markers[{i}].{f}' for i in range(n)
+                  for f in (*_STAMP, *(f'pose.{f}' for f in pose))]
+        self._markers = {cones: MessageEncoder(
+            self.markers({'steer': 0.0}, rest, 0, cones=cones),
+            moving + ([f'markers[{n}].{f}' for f in _STAMP] if cones else []))
+            for cones in {False, self._cones is not None}}
 
     @staticmethod
     def kinematics(out: Mapping[str, float]) -> _Kinematics:
@@ -305,38 +318,40 @@ class MessageFactory:
                              wrench=Wrench(force=_vector(out[p + 'fx'], out[p + 'fy'],
                                                          out[p + 'fz'])))
 
+    def _marker_poses(self, out: Mapping[str, float], k: _Kinematics
+                      ) -> list[tuple[tuple[float, float, float], tuple[float, ...]]]:
+        """Position in odom and orientation of each of :meth:`markers`' moving markers."""
+        q = k.q
+
+        def at(offset: tuple[float, float, float]) -> tuple[float, float, float]:
+            d = _rotate(q, offset)
+            return k.position[0] + d[0], k.position[1] + d[1], k.position[2] + d[2]
+
+        h, a, b, rf, rr, seat = self._h, self._a, self._b, self._rf, self._rr, self._seat_x
+        front_q = _qmul(_qmul(q, _axis_quaternion(2, out['steer'])), _HALF_TURN_X)
+        return [(at((0.0, 0.0, h)), q), (at((a, 0.0, rf)), front_q),
+                (at((-b, 0.0, rr)), _qmul(q, _HALF_TURN_X)), (at((seat, 0.0, h + 0.5)), q),
+                (at((seat, 0.0, h + 0.95)), q)]
+
     def markers(self, out: Mapping[str, float], k: _Kinematics, ns: int, *,
                 cones: bool) -> MarkerArray:
         """Motorcycle (body and wheels), rider (torso, head) and, with ``cones``, the course."""
         header = _header(ns, FRAME_ODOM)
-
-        def at(offset: tuple[float, float, float]) -> Point:
-            d = _rotate(k.q, offset)
-            return Point(x=k.position[0] + d[0], y=k.position[1] + d[1], z=k.position[2] + d[2])
-
-        def marker(namespace: str, ident: int, kind: int, offset: tuple[float, float, float],
-                   q: tuple[float, ...], scale: tuple[float, float, float],
-                   color: ColorRGBA) -> Marker:
-            return Marker(header=header, ns=namespace, id=ident, type=kind, action=Marker.ADD,
-                          pose=Pose(position=at(offset), orientation=_quaternion(q)),
-                          scale=_vector(*scale), color=color)
-
-        h, a, b, rf, rr = self._h, self._a, self._b, self._rf, self._rr
+        a, b, rf, rr = self._a, self._b, self._rf, self._rr
         body, tyre = _color(0.2, 0.35, 0.7), _color(0.1, 0.1, 0.1)
-        rider, q = _color(0.85, 0.55, 0.2), k.q
-        front_q = _qmul(_qmul(q, _axis_quaternion(2, out['steer'])), _HALF_TURN_X)
-        items = [
-            marker('motorcycle', 0, Marker.CUBE, (0.0, 0.0, h), q,
-                   (a + b + rf + rr, 0.25, 0.45), body),
-            marker('motorcycle', 1, Marker.CYLINDER, (a, 0.0, rf), front_q,
-                   (2 * rf, 2 * rf, 0.12), tyre),
-            marker('motorcycle', 2, Marker.CYLINDER, (-b, 0.0, rr), _qmul(q, _HALF_TURN_X),
-                   (2 * rr, 2 * rr, 0.18), tyre),
-            marker('rider', 0, Marker.CYLINDER, (self._seat_x, 0.0, h + 0.5), q,
-                   (0.35, 0.35, 0.6), rider),
-            marker('rider', 1, Marker.SPHERE, (self._seat_x, 0.0, h + 0.95), q,
-                   (0.25, 0.25, 0.25), rider),
-        ]
+        rider = _color(0.85, 0.55, 0.2)
+        looks = [('motorcycle', 0, Marker.CUBE, (a + b + rf + rr, 0.25, 0.45), body),
+                 ('motorcycle', 1, Marker.CYLINDER, (2 * rf, 2 * rf, 0.12), tyre),
+                 ('motorcycle', 2, Marker.CYLINDER, (2 * rr, 2 * rr, 0.18), tyre),
+                 ('rider', 0, Marker.CYLINDER, (0.35, 0.35, 0.6), rider),
+                 ('rider', 1, Marker.SPHERE, (0.25, 0.25, 0.25), rider)]
+        items = [Marker(header=header, ns=namespace, id=ident, type=kind, action=Marker.ADD,
+                        pose=Pose(position=Point(x=float(position[0]), y=float(position[1]),
+                                                 z=float(position[2])),
+                                  orientation=_quaternion(q)),
+                        scale=_vector(*scale), color=color)
+                 for (namespace, ident, kind, scale, color), (position, q)
+                 in zip(looks, self._marker_poses(out, k), strict=True)]
         if cones and self._cones is not None:
             items.append(Marker(header=header, ns='cones', id=0, type=Marker.CUBE_LIST,
                                 action=Marker.ADD, pose=Pose(orientation=Quaternion(w=1.0)),
@@ -378,18 +393,27 @@ class MessageFactory:
         return msgs
 
     def live(self, out: Mapping[str, float], ns: int, *, cones: bool,
-             full: Mapping[str, bytes] | None = None) -> dict[str, Any]:
-        """Messages of :func:`live_topics` (relative name -> message) at one instant: message
-        objects, and the full-rate topics' as CDR bytes (``full``: those bytes, when
-        :meth:`full_rate` has already encoded them; rclpy publishes either)."""
+             full: Mapping[str, bytes] | None = None) -> dict[str, bytes]:
+        """CDR bytes of the :func:`live_topics` messages (relative name -> bytes) at one
+        instant: what :meth:`odom`, :meth:`odom_tf`, :meth:`wrench` and :meth:`markers` build,
+        without building them (their templates' bytes with the values packed in); ``full``:
+        the full-rate topics' bytes, when :meth:`full_rate` has already encoded them."""
         k = self.kinematics(out)
         if full is None:
             row = {key: np.array([value]) for key, value in out.items()}
             full = {rel: data[0] for rel, data in self.full_rate(row, np.array([ns])).items()}
-        return {'odom': self.odom(k, ns), 'odom_tf': self.odom_tf(k, ns),
-                'tire/front/wrench': self.wrench(out, 'front', ns),
-                'tire/rear/wrench': self.wrench(out, 'rear', ns),
-                **full, 'markers': self.markers(out, k, ns, cones=cones)}
+        stamp = divmod(int(ns), 1_000_000_000)
+        enc = self._live
+        wrench = {wheel: enc[f'tire/{wheel}/wrench'].encode(
+            (*stamp, *(out[f'tire/{wheel}/f{axis}'] for axis in 'xyz')))
+            for wheel in ('front', 'rear')}
+        cones = cones and self._cones is not None
+        markers = [v for position, q in self._marker_poses(out, k) for v in (*stamp, *position, *q)]
+        return {'odom': enc['odom'].encode((*stamp, *k.position, *k.q, *k.linear, *k.angular)),
+                'odom_tf': enc['odom_tf'].encode((*stamp, *k.position, *k.q)),
+                'tire/front/wrench': wrench['front'], 'tire/rear/wrench': wrench['rear'],
+                **full,
+                'markers': self._markers[cones].encode([*markers, *stamp] if cones else markers)}
 
 
 # -- diagnostics -------------------------------------------------------------------------------

@@ -88,7 +88,6 @@ from moto_sim.messages import (
     diagnostic_array,
     diagnostic_status,
     live_topics,
-    serialized,
     stamp_ns,
     stamps_ns,
     summary_text,
@@ -749,8 +748,8 @@ class SimNode(Node):
     def _build(self, out: Mapping[str, float], ns: int) -> dict[str, bytes]:
         """The live messages at ``out``, serialized once: the same bytes are published and
         recorded."""
-        return serialized(self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
-                                            full=self._full))
+        return self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
+                                 full=self._full)
 
     def _publish(self, out: Mapping[str, float], ns: int) -> None:
         self._send(self._build(out, ns), ns, record=True)

@@ -13,7 +13,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % 100 + 1))
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import AccelStamped, WrenchStamped
+from geometry_msgs.msg import AccelStamped, Point, WrenchStamped
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from nav_msgs.msg import Odometry
@@ -22,7 +22,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Header, UInt8
 from visualization_msgs.msg import Marker, MarkerArray
 
-from moto_sim.cdr import BatchEncoder, stamp_fields
+from moto_sim.cdr import BatchEncoder, MessageEncoder, stamp_fields
 
 NUMPY_TYPES = {'double': 'float64', 'float': 'float32', 'boolean': 'bool', 'octet': 'uint8'}
 SPECIAL = [np.nan, np.inf, -np.inf, -0.0, 1e308, -5e-324, -(2.0**53 + 2)]
@@ -43,9 +43,13 @@ def numeric_fields(msg_type: type, prefix: str = '') -> dict[str, str]:
 
 
 def resolve(msg, path: str) -> tuple[object, str]:
+    """The message holding the field at ``path`` and the field's name (``a[2].b`` indexes)."""
     *parents, name = path.split('.')
     for parent in parents:
+        parent, _, index = parent.partition('[')
         msg = getattr(msg, parent)
+        if index:
+            msg = msg[int(index.rstrip(']'))]
     return msg, name
 
 
@@ -215,3 +219,78 @@ def test_refused_values():
     for message, values in bad.items():
         with pytest.raises(ValueError, match=re.escape(message)):
             encoder.encode(values)
+
+
+def marker_array() -> tuple[MarkerArray, dict[str, np.ndarray]]:
+    """Three markers of different string lengths (and points in one) and random values for the
+    stamps, ids, poses and scales of each, addressed by index."""
+    template = MarkerArray(markers=[
+        Marker(ns='motorcycle'), Marker(ns='cones', points=[Point(x=1.0), Point(y=2.0)]),
+        Marker(ns='r', text='abc')])
+    rng = np.random.default_rng(3)
+    values = {}
+    paths = ['header.stamp.sec', 'header.stamp.nanosec', 'id',
+             *(f'pose.position.{a}' for a in 'xyz'), *(f'pose.orientation.{a}' for a in 'xyzw'),
+             *(f'scale.{a}' for a in 'xyz')]
+    for i in range(3):
+        for path in paths:
+            template_value = getattr(*resolve(template.markers[i], path))
+            column = (rng.integers(0, 2**31 - 1, 20, dtype=np.int32) if path == 'id'
+                      else rng.integers(0, 2**32 - 1, 20, dtype=np.uint32) if 'nanosec' in path
+                      else rng.integers(-2**31, 2**31 - 1, 20, dtype=np.int32) if 'sec' in path
+                      else rng.normal(template_value, 1e3, 20))
+            values[f'markers[{i}].{path}'] = column
+    return template, values
+
+
+def test_fields_inside_the_templates_sequences_by_index():
+    template, values = marker_array()
+    check(template, values)
+
+
+SCALAR_TEMPLATES = [
+    (Odometry(header=Header(frame_id='odom'), child_frame_id='base_link'),
+     ('pose.covariance', 'twist.covariance')),
+    (WrenchStamped(header=Header(frame_id='front_contact')), None),
+    (AccelStamped(header=Header(frame_id='seat')), None),
+    (Imu(header=Header(frame_id='rider/pelvis')), ('orientation_covariance',
+                                                   'angular_velocity_covariance',
+                                                   'linear_acceleration_covariance')),
+    (UInt8(), None),
+]
+
+
+@pytest.mark.parametrize(('template', 'arrays'), SCALAR_TEMPLATES)
+def test_message_encoder_writes_the_batch_encoders_bytes(template, arrays):
+    """One message at a time, the same bytes as BatchEncoder (which check() holds against
+    serialize_message), for random and extreme values of every scalar field."""
+    values = random_values(template, 25, np.random.default_rng(7))
+    for path in arrays or ():
+        del values[path]
+    batch = check(template, values)
+    one = MessageEncoder(template, list(values))
+    assert one.size == batch.size
+    np.testing.assert_array_equal(one.padding, batch.padding)
+    for i, expected in enumerate(batch.encode(values)):
+        assert one.encode([column[i].item() for column in values.values()]) == expected
+
+
+def test_message_encoder_inside_sequences_and_in_any_field_order():
+    template, values = marker_array()
+    expected = BatchEncoder(template, list(values)).encode(values)
+    order = sorted(values, reverse=True)  # runs of adjacent fields need not be listed in order
+    one = MessageEncoder(template, order)
+    for i, message in enumerate(expected):
+        assert one.encode([values[path][i].item() for path in order]) == message
+
+
+def test_message_encoder_refusals():
+    with pytest.raises(ValueError, match=r"\['orientation_covariance'\] are arrays"):
+        MessageEncoder(Imu(), ['orientation_covariance'])
+    one = MessageEncoder(WrenchStamped(), ['header.stamp.sec', 'wrench.force.x'])
+    with pytest.raises(ValueError, match=r'1 values for 2 fields'):
+        one.encode([1])
+    with pytest.raises(ValueError, match=r"\['header\.stamp\.sec'\] does not fit"):
+        one.encode([2**31, 0.0])  # int32 overflow
+    with pytest.raises(ValueError, match=r"inside 'markers'.*'markers\[i\]"):
+        MessageEncoder(MarkerArray(markers=[Marker()]), ['markers.id'])

@@ -11,7 +11,7 @@ from collections import Counter, defaultdict
 import numpy as np
 import pytest
 import yaml
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from scipy.spatial.transform import Rotation
 
 from moto_sim.config import config_dir, load_scenario
@@ -41,11 +41,12 @@ SCENARIOS = config_dir() / 'scenarios'
 ANGLES = [(0.3, -0.02, 1.2), (-0.5, 0.04, -2.5), (0.0, 0.0, 0.0), (0.7, 0.1, 3.0)]
 
 
-def decoded_live(sim, out, ns=0):
-    """MessageFactory.live at one instant, its CDR-encoded (full-rate) topics decoded."""
+def decoded_live(sim, out, ns=0, *, cones=False, factory=None):
+    """MessageFactory.live at one instant, decoded."""
     types = live_topics(sim.segment_names())
-    return {rel: deserialize_message(m, types[rel]) if isinstance(m, bytes) else m
-            for rel, m in MessageFactory(sim).live(out, ns, cones=False).items()}
+    factory = factory or MessageFactory(sim)
+    return {rel: deserialize_message(m, types[rel])
+            for rel, m in factory.live(out, ns, cones=cones).items()}
 
 
 def rot(q):
@@ -112,7 +113,7 @@ def test_odometry_pose_and_body_twist_agree_with_the_motion(turning):
     sim, before, out = turning
     f = MessageFactory(sim)
     ns = stamp_ns(out['t'])
-    odom = f.live(out, ns, cones=False)['odom']
+    odom = decoded_live(sim, out, ns, factory=f)['odom']
     assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
     assert (odom.header.stamp.sec, odom.header.stamp.nanosec) == (0, ns)
     p = odom.pose.pose.position
@@ -137,7 +138,7 @@ def test_odometry_pose_and_body_twist_agree_with_the_motion(turning):
 
 def test_tyre_wrenches_carry_the_weight_and_the_turn(turning):
     sim, _, out = turning
-    msgs = MessageFactory(sim).live(out, 0, cones=False)
+    msgs = decoded_live(sim, out)
     front, rear = msgs['tire/front/wrench'], msgs['tire/rear/wrench']
     assert (front.header.frame_id, rear.header.frame_id) == ('front_contact', 'rear_contact')
     for msg, wheel in ((front, 'front'), (rear, 'rear')):
@@ -151,7 +152,7 @@ def test_tyre_normal_loads_carry_the_weight_upright():
     sim = Simulation(load_scenario(SCENARIOS / 'paper_dlc.yaml', ['road.class=smooth']))
     for _ in range(20):
         sim.step()
-    msgs = MessageFactory(sim).live(sim.outputs(), 0, cones=False)
+    msgs = decoded_live(sim, sim.outputs())
     fz = msgs['tire/front/wrench'].wrench.force.z + msgs['tire/rear/wrench'].wrench.force.z
     assert fz == pytest.approx(sim.model.m * sim.scenario.motorcycle.gravity, rel=1e-3)
 
@@ -218,11 +219,40 @@ def test_imu_in_a_lean_sees_the_lean_frame(turning):
         MessageFactory(sim).live(out, 0, cones=False).items()
 
 
+@pytest.mark.parametrize('scenario', ['paper_dlc', 'straight_class_a'])  # with, without cones
+@pytest.mark.parametrize('cones', [False, True])
+def test_live_bytes_are_the_serialized_messages(turning, scenario, cones):
+    """live() packs the values into templates: the messages that odom(), odom_tf(), wrench()
+    and markers() build, as serialize_message writes them (its padding bytes are garbage, so
+    both are compared decoded, every field, and by length)."""
+    sim, _, out = turning
+    if scenario != 'paper_dlc':
+        sim = Simulation(load_scenario(SCENARIOS / f'{scenario}.yaml'))
+        for _ in range(30):
+            sim.step()
+        out = sim.outputs()
+    f = MessageFactory(sim)
+    k, ns = f.kinematics(out), 12_345_678_901
+    built = {'odom': f.odom(k, ns), 'odom_tf': f.odom_tf(k, ns),
+             'tire/front/wrench': f.wrench(out, 'front', ns),
+             'tire/rear/wrench': f.wrench(out, 'rear', ns),
+             'markers': f.markers(out, k, ns, cones=cones)}
+    live = f.live(out, ns, cones=cones)
+    assert (scenario == 'paper_dlc' and cones) == any(
+        m.ns == 'cones' for m in built['markers'].markers)
+    types = live_topics(f.segments)
+    for rel, msg in built.items():
+        reference = serialize_message(msg)
+        assert len(live[rel]) == len(reference), rel
+        assert deserialize_message(live[rel], types[rel]) == \
+            deserialize_message(reference, types[rel]), rel
+
+
 def test_markers_and_transform(turning):
     sim, _, out = turning
     f = MessageFactory(sim)
     k = f.kinematics(out)
-    msgs = f.live(out, 7, cones=True)
+    msgs = decoded_live(sim, out, 7, cones=True, factory=f)
     tf = msgs['odom_tf']
     assert (tf.header.frame_id, tf.child_frame_id) == ('odom', 'base_link')
     t = tf.transform.translation
@@ -241,7 +271,7 @@ def test_markers_and_transform(turning):
     assert p.y > k.position[1] + 0.1  # the leaning body is displaced to the left
     cones = by_ns['cones'][0]
     np.testing.assert_array_equal([[c.x, c.y] for c in cones.points], sim.course.cones())
-    assert 'cones' not in {m.ns for m in f.live(out, 7, cones=False)['markers'].markers}
+    assert 'cones' not in {m.ns for m in decoded_live(sim, out, 7, factory=f)['markers'].markers}
     assert {m.ns for m in markers} == {'motorcycle', 'rider', 'cones'}
     assert len({(m.ns, m.id) for m in markers}) == len(markers)
 
