@@ -16,15 +16,14 @@ Cases (each writes a fresh file in a temporary directory on the same disk; the t
   steps (one publish period at 100 Hz) with the CDR bytes of the 16 full-rate channels of the
   12-DOF rider (13 Imu + 3 AccelStamped, all rows of the block encoded at once by
   ``MessageFactory.full_rate``, numpy column writes) through ``write_full``, then ``write_all``
-  of the live topics at the block's last row (``MessageFactory.live``: message objects, the
-  full-rate topics' bytes taken from the block's encoding) and ``/clock``; every 1000th step
-  ``/diagnostics``. The model outputs are blocks of a real simulation (a few dozen
+  of the live topics at the block's last row (``MessageFactory.live``: CDR bytes packed into
+  templates, the full-rate topics' bytes taken from the block's encoding) and ``/clock``; every
+  1000th step ``/diagnostics``. The model outputs are blocks of a real simulation (a few dozen
   ``Simulation.advance(10)``, cycled); the model itself is NOT timed. Reported also as
   recording cost per model step [ms], and split into message building (the vectorized
-  encoding of the full-rate channels + the live message objects), rclpy serialization of the
-  live message objects and the writer (``node_mix_prebuilt``: the same stream, full-rate bytes
-  and live messages built beforehand, written through the same ``write_full``/``write_all``:
-  serialization of the live objects + writer).
+  encoding of the full-rate channels + the live messages) and the writer
+  (``node_mix_prebuilt``: the same stream, every message encoded beforehand, written through
+  the same ``write_full``/``write_all``: the writer alone).
 
 Figures: messages/s, MB/s of file written (zstd-compressed MCAP) and of payload (CDR bytes; for
 the node cases the uncompressed MCAP chunk bytes, record headers included), CPU time of
@@ -213,7 +212,7 @@ def _count(path: Path) -> tuple[int, int]:
 
 def case_node_prebuilt(path: Path, steps: int, setup: tuple[Any, Any, list[Any]],
                        parts: dict[str, float]) -> tuple[Path, int, int]:
-    """The same stream with the messages built beforehand: serialization + writer only."""
+    """The same stream with the messages built beforehand: the writer alone."""
     from rosgraph_msgs.msg import Clock
 
     from moto_sim.messages import CLOCK_TOPIC, DIAGNOSTICS_TOPIC, to_time

@@ -8,7 +8,7 @@
 # `rider_model: rigid`. backend is set here: the node needs the compiled model for real time.
 /**:
   ros__parameters:
-    backend: numba                 # numba (compiled, ~6 us/step) | python (reference, ~0.85 ms)
+    backend: numba                 # numba (compiled, 6-17 us/step) | python (reference, 0.85-2 ms)
     scenario: paper_dlc            # name under config/scenarios, or a path to a scenario file
     publish_rate: 100.0            # Hz of sim time (at most 1/dt)
     time_mode: realtime            # realtime | scaled | fast | lockstep

@@ -17,10 +17,10 @@ What ``serialize_message`` emits with rmw_fastrtps_cpp (Jazzy), checked by test/
 * as many bytes as rmw's size estimate, which aligns empty primitive sequences nevertheless and, for
   a fixed-size type (no strings, no sequences), is rounded up to a multiple of 4. (rmw rounds
   rosidl's "plain" types: fixed size and a C struct laid out as the CDR; every installed
-  fixed-size type is plain, and :class:`BatchEncoder` checks its length against the template's.)
+  fixed-size type is plain, and both encoders check the length against the template's.)
 
 Alignment gaps and those extra bytes are never written: ``serialize_message`` returns heap garbage
-there, :meth:`BatchEncoder.encode` zeros (:attr:`BatchEncoder.padding`).
+there, both encoders zeros (their ``padding``).
 """
 
 from __future__ import annotations
@@ -188,14 +188,20 @@ class _Template:
         if path in layout.leaves:
             offset, dtype, shape = layout.leaves[path]
             return _HEADER + offset, dtype, shape
-        allowed = f'numeric fields of {self.type_name}: {", ".join(layout.leaves)}'
+        top = [leaf for leaf in layout.leaves if '[' not in leaf]
+        inner = next((leaf for leaf in layout.leaves if '[' in leaf), None)
+        allowed = (f'numeric fields of {self.type_name}: {", ".join(top)}'
+                   + (f", and by index inside the template's sequences (e.g. {inner!r})"
+                      if inner else ''))
         if path in layout.kinds:
             raise ValueError(f'{path!r} is a {layout.kinds[path]}, it cannot vary; {allowed}')
         outer = next((p for p, kind in layout.kinds.items()
                       if kind != 'message' and path.startswith(p + '.')), None)
         if outer is not None:
-            raise ValueError(f'{path!r} is inside {outer!r}, a {layout.kinds[outer]} (its '
-                             f"elements in the template are '{outer}[i]...'); {allowed}")
+            hint = (f" (its elements in the template are '{outer}[i]...')"
+                    if any(leaf.startswith(f'{outer}[') for leaf in layout.leaves) else '')
+            raise ValueError(f'{path!r} is inside {outer!r}, a {layout.kinds[outer]}{hint}; '
+                             f'{allowed}')
         raise ValueError(f'{path!r} is not a field of {self.type_name}; {allowed}')
 
     @property
@@ -284,7 +290,7 @@ class MessageEncoder(_Template):
         try:
             for pack, offset, indexes in self._runs:
                 pack(buf, offset, *[values[i] for i in indexes])
-        except struct.error as exc:
+        except (struct.error, OverflowError) as exc:  # an int out of range, a float32 overflow
             fields = [self._fields[i] for i in indexes]
             raise ValueError(f'{self.type_name}: a value of {fields} does not fit its field: '
                              f'{exc}') from None

@@ -1,8 +1,9 @@
 """Simulation outputs as standard ROS 2 messages, and the recording of a run (node and headless).
 
-One place turns the simulation's output channels into messages (:class:`MessageFactory`): rclpy
-message objects for the per-publication topics, CDR bytes encoded block by block with numpy for
-the topics written at every model step (:mod:`moto_sim.cdr`; rclpy publishes bytes as they are).
+One place turns the simulation's output channels into messages (:class:`MessageFactory`), as
+CDR bytes that rclpy publishes as they are and the recorder writes: encoded block by block with
+numpy for the topics written at every model step, packed into templates one at a time for the
+per-publication topics (:mod:`moto_sim.cdr`); the message objects themselves on request.
 The ROS node, the headless recorder and the tests use it; nothing here initialises rclpy.
 :class:`RunRecorder` registers every channel of a run on a :class:`moto_sim.recording.Recorder`;
 :func:`record_headless` records a run without a ROS graph.
@@ -682,14 +683,12 @@ class RunRecorder:
         """One message on a live, command, /clock or /diagnostics channel."""
         self.recorder.write(self._ids[topic], msg, ns)
 
-    def write_all(self, msgs: Mapping[str, Any], ns: int) -> None:
-        """Messages (objects or CDR bytes) keyed by relative topic, as
-        :meth:`MessageFactory.live` returns them."""
-        for rel, msg in msgs.items():
-            if msg.__class__ is bytes:
-                self.recorder.write_serialized(self._ids[rel], msg, ns)
-            else:
-                self.recorder.write(self._ids[rel], msg, ns)
+    def write_all(self, msgs: Mapping[str, bytes], ns: int) -> None:
+        """CDR bytes keyed by relative topic (or /clock), as :meth:`MessageFactory.live`
+        returns them."""
+        write = self.recorder.write_serialized
+        for rel, data in msgs.items():
+            write(self._ids[rel], data, ns)
 
     def close(self, end: Mapping[str, Any]) -> None:
         """Add the ``moto_sim_end`` record (values as text) and finish the recording."""

@@ -44,7 +44,6 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.context import Context
-from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -55,6 +54,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import (
     InvalidQosOverridesError,
@@ -480,13 +480,9 @@ class SimNode(Node):
     def _create_endpoints(self) -> None:
         options = QoSOverridingOptions.with_default_policies
 
-        def publisher(msg_type: type, topic: str) -> Any:
-            # No QoS event handler: rclpy adds each to the executor's wait set, which it
-            # rebuilds in Python on every spin (22 of them: +0.5 ms a spin on a slow core). A
-            # subscriber with incompatible QoS is still told so on its side.
-            return self.create_publisher(
-                msg_type, topic, _qos(), qos_overriding_options=options(),
-                event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        def publisher(msg_type: type, topic: str) -> Publisher:
+            return self.create_publisher(msg_type, topic, _qos(),
+                                         qos_overriding_options=options())
 
         self._pubs = {rel: publisher(t, rel)
                       for rel, t in live_topics(self.factory.segments).items()}
@@ -760,7 +756,8 @@ class SimNode(Node):
         ``record``, record them and remember them as the last publication."""
         for rel, data in msgs.items():
             self._pubs[rel].publish(data)
-        clock = serialize_message(Clock(clock=to_time(ns)))
+        clock = (serialize_message(Clock(clock=to_time(ns)))
+                 if self._clock_pub is not None or record else b'')
         if self._clock_pub is not None:
             self._clock_pub.publish(clock)
         if published is not None:
@@ -1015,7 +1012,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_CONFIG
     context = Context()
     stop = _StopSignals()
-    node = None
+    node = executor = None
     try:
         try:
             rclpy.init(args=_with_default_parameters(argv), context=context,
@@ -1027,12 +1024,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         except IntegrationError as exc:  # the scenario's initial state cannot be computed
             print(f'sim_node: the simulation cannot start: {exc}', file=sys.stderr)
             return EXIT_RUNTIME
-        # rclpy's C++ events executor: a spin costs ~70 us here, the Python executor's 230 us
-        # (it rebuilds the wait set of every entity in Python on each spin)
+        # rclpy's C++ events executor: a spin costs ~70 us here, the Python executor's
+        # 230-670 us (it rebuilds the wait set of every entity in Python on each spin)
         executor = EventsExecutor(context=context)
         executor.add_node(node)
         return node.run(executor, stop)
     finally:
+        if executor is not None:  # its event callbacks go before the entities (rclpy#1644)
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         context.try_shutdown()

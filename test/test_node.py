@@ -320,8 +320,10 @@ def test_finished_run_keeps_the_last_state_published(client, procs, tmp_path):
     final = [m for m in odom if stamp(m) == 200_000_000]
     # the node's backend (config/sim_node.yaml): bit-equal on one machine; across backends the
     # runs agree only at the Newton tolerance (the CPU's libm and BLAS round differently)
+    defaults = yaml.safe_load((config_dir() / 'sim_node.yaml').read_text())
+    backend = defaults['/**']['ros__parameters']['backend']
     ref = run(load_scenario(config_dir() / 'scenarios' / 'straight_class_a.yaml',
-                            ['maneuver.duration=0.2', 'integrator.backend=numba']))
+                            ['maneuver.duration=0.2', f'integrator.backend={backend}']))
     assert final[0].pose.pose.position.x == ref.channels['x'][-1]
     assert final[0].pose.pose.position.z == ref.channels['chassis/z'][-1]
 
