@@ -104,7 +104,7 @@ TIME_MODES = ('realtime', 'scaled', 'fast', 'lockstep')
 EXIT_OK, EXIT_CONFIG, EXIT_RUNTIME = 0, 2, 3
 _WAIT_MAX = 0.05  # longest executor wait [s]: how soon a signal or a due step is noticed
 _REPUBLISH_PERIOD = 1.0  # after the end: the final state is re-published this often [s]
-_GIL_SWITCH_INTERVAL = 5e-4  # s (see main)
+_GIL_SWITCH_INTERVAL = 1e-4  # s (see main)
 _SPEED_RANGE = (SCENARIO_SCHEMA['maneuver']['speed'].lo, SCENARIO_SCHEMA['maneuver']['speed'].hi)
 
 
@@ -995,7 +995,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     ensure_ament_prefix_path()
     # The recorder's writer thread holds the GIL for up to the switch interval (5 ms by default)
-    # when the stepping wants it back: 0.5 ms keeps that out of the publish lateness.
+    # when the stepping wants it back. On the AMD machine (docs/performance.md) the publish
+    # lateness p99 was 3.5-4.1 ms with 0.1 ms, 4.5-4.8 ms with 0.5 ms, at the same CPU.
     sys.setswitchinterval(_GIL_SWITCH_INTERVAL)
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
