@@ -615,7 +615,7 @@ class SimNode(Node):
         """Account and publish the initial state (t = 0) and start the clock of the schedule."""
         if self.scenario['integrator']['backend'] == 'numba':  # compiled before the clock runs
             self.get_logger().info('loading the compiled model (the first run compiles it, '
-                                   '~15 s; cached for later runs)')
+                                   '15-50 s by machine; cached for later runs)')
             self.get_logger().info(f'compiled model ready in {warm_up():.1f} s')
         block = self.sim.snapshot()
         self._account(block)
