@@ -255,9 +255,9 @@ class MessageEncoder(_Template):
     """CDR encoder of single messages of a template, the numeric scalar ``fields`` varying.
 
     :meth:`encode` packs the values into a copy of the template's bytes with ``struct``, one call
-    per run of adjacent fields: no message object, about 10x faster than building the message
-    and ``serialize_message`` for messages published one at a time. ``fields`` and ``padding`` as
-    for :class:`BatchEncoder` (arrays excepted).
+    per run of adjacent fields: no message object (the node's live messages: 0.11 ms per publish
+    instead of 0.49 ms for building them and ``serialize_message``). ``fields`` and ``padding``
+    as for :class:`BatchEncoder` (arrays excepted).
     """
 
     def __init__(self, template: Any, fields: Sequence[str]) -> None:

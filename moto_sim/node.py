@@ -742,8 +742,8 @@ class SimNode(Node):
 
     # -- output ------------------------------------------------------------------------------
     def _build(self, out: Mapping[str, float], ns: int) -> dict[str, bytes]:
-        """The live messages at ``out``, serialized once: the same bytes are published and
-        recorded."""
+        """The live messages at ``out`` as CDR bytes, encoded once: the same bytes are
+        published and recorded."""
         return self.factory.live(out, ns, cones=self._cone_ticker.due(self.sim.t),
                                  full=self._full)
 
